@@ -1,0 +1,1 @@
+//! Configuration files: robot, task and gains TOML schemas, loading and validation with spans.

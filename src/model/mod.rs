@@ -1,0 +1,1 @@
+//! Rigid-body model: spatial algebra, URDF loading, kinematics and dynamics.
