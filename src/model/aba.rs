@@ -6,12 +6,12 @@
 //!
 //! Output: `data.vdot` (nv).
 
-use super::kinematics::forward_position;
+use super::kinematics::forward_joints;
 use super::spatial::{ang, cross_force, cross_motion, lin, transform_matrix_to_parent, vec6, Vec6};
 use super::{Data, Model};
 use nalgebra::{DVector, Matrix6, Vector3, Vector6};
 
-/// Forward dynamics at `(q, v, τ)`. Runs position kinematics first.
+/// Forward dynamics at `(q, v, τ)`. Runs the joint kinematics first.
 pub fn aba<'a>(
     model: &Model,
     data: &'a mut Data,
@@ -19,11 +19,11 @@ pub fn aba<'a>(
     v: &DVector<f64>,
     tau: &DVector<f64>,
 ) -> &'a DVector<f64> {
-    forward_position(model, data, q);
+    forward_joints(model, data, q);
     aba_at(model, data, v, tau)
 }
 
-/// Forward dynamics at the configuration of the last position kinematics call.
+/// Forward dynamics at the configuration of the last joint (or position) kinematics call.
 pub fn aba_at<'a>(
     model: &Model,
     data: &'a mut Data,

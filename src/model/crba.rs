@@ -16,35 +16,42 @@ pub fn crba<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>) -> &'a DMat
     crba_at(model, data)
 }
 
-/// Mass matrix at the configuration of the last position kinematics call.
+/// Mass matrix at the configuration of the last [`forward_position`] call.
+///
+/// Works in world coordinates (RBDA 6.2 with all quantities expressed in the base frame):
+/// composite inertias `I^C_i` are accumulated in world coordinates, so that
+/// `M_{jk} = s_jᵀ I^C_i s_k` for every joint j on the path from body i (owning k) to the root
+/// needs only dot products, no transforms.
 pub fn crba_at<'a>(model: &Model, data: &'a mut Data) -> &'a DMatrix<f64> {
-    for (i, b) in model.bodies.iter().enumerate() {
-        data.composite[i] = b.inertia;
+    for i in 0..model.bodies.len() {
+        data.composite[i] = model.bodies[i]
+            .inertia
+            .transform_to_parent(&data.x_world[i]);
+    }
+    for i in (0..model.bodies.len()).rev() {
+        if let Some(p) = model.bodies[i].parent {
+            let c = data.composite[i];
+            data.composite[p] = data.composite[p].add(&c);
+        }
     }
     let m = &mut data.mass;
-    for i in (0..model.bodies.len()).rev() {
-        let bi = &model.bodies[i];
-        let ic = data.composite[i];
-        if let Some(p) = bi.parent {
-            let moved = ic.transform_to_parent(&data.x_up[i]);
-            data.composite[p] = data.composite[p].add(&moved);
-        }
+    for (i, bi) in model.bodies.iter().enumerate() {
+        let ic = &data.composite[i];
         for k in bi.v_idx..bi.v_idx + bi.joint.nv() {
-            // F = I^C_i S_k, a force in body-i coordinates.
-            let mut f = ic.mul_motion(&data.s_body[k]);
+            // F = I^C_i s_k (world coordinates).
+            let f = ic.mul_motion(&data.s_world[k]);
             for kk in bi.v_idx..bi.v_idx + bi.joint.nv() {
-                m[(kk, k)] = data.s_body[kk].dot(&f);
+                m[(kk, k)] = data.s_world[kk].dot(&f);
             }
-            let mut j = i;
-            while let Some(p) = model.bodies[j].parent {
-                f = data.x_up[j].inv_apply_force(&f);
-                j = p;
-                let bj = &model.bodies[j];
+            let mut j = bi.parent;
+            while let Some(p) = j {
+                let bj = &model.bodies[p];
                 for kk in bj.v_idx..bj.v_idx + bj.joint.nv() {
-                    let h = data.s_body[kk].dot(&f);
+                    let h = data.s_world[kk].dot(&f);
                     m[(kk, k)] = h;
                     m[(k, kk)] = h;
                 }
+                j = bj.parent;
             }
         }
     }
@@ -52,8 +59,6 @@ pub fn crba_at<'a>(model: &Model, data: &'a mut Data) -> &'a DMatrix<f64> {
     for k in 0..model.nv {
         m[(k, k)] += model.armature[k];
     }
-    // Zero the entries between bodies on different branches (never written above).
-    // They are zero by construction only if initialised; `Data::new` zero-fills and no
-    // algorithm writes them, so nothing to do here.
+    // Entries between bodies on different branches are never written: zero since Data::new.
     &data.mass
 }

@@ -13,8 +13,9 @@ use super::spatial::{ang, cross_motion, lin, vec6, Transform, Vec6};
 use super::{Data, Model};
 use nalgebra::{DVector, Vector3};
 
-/// Poses and motion subspaces for configuration `q` (length nq).
-pub fn forward_position(model: &Model, data: &mut Data, q: &DVector<f64>) {
+/// Joint transforms `x_up` and body-frame motion subspaces `s_body` only (what CRBA, RNEA and
+/// ABA need; no world poses).
+pub fn forward_joints(model: &Model, data: &mut Data, q: &DVector<f64>) {
     debug_assert_eq!(q.len(), model.nq);
     for (i, body) in model.bodies.iter().enumerate() {
         let xj = match body.joint {
@@ -22,11 +23,10 @@ pub fn forward_position(model: &Model, data: &mut Data, q: &DVector<f64>) {
                 let (r, p) = joint::floating_pose(&q.as_slice()[body.q_idx..body.q_idx + 7]);
                 let xj = Transform::from_pose(&r, &p);
                 // S = diag(Rᵀ, Rᵀ) in body coordinates.
-                let e = xj.e;
                 for k in 0..3 {
-                    let c = e.column(k);
-                    data.s_body[body.v_idx + k] = vec6(&c.into_owned(), &Vector3::zeros());
-                    data.s_body[body.v_idx + 3 + k] = vec6(&Vector3::zeros(), &c.into_owned());
+                    let c = xj.e.column(k).into_owned();
+                    data.s_body[body.v_idx + k] = vec6(&c, &Vector3::zeros());
+                    data.s_body[body.v_idx + 3 + k] = vec6(&Vector3::zeros(), &c);
                 }
                 xj
             }
@@ -35,8 +35,16 @@ pub fn forward_position(model: &Model, data: &mut Data, q: &DVector<f64>) {
                 joint::joint_transform_1dof(kind, q[body.q_idx])
             }
         };
-        let x_up = xj.compose(&body.x_tree);
-        data.x_up[i] = x_up;
+        data.x_up[i] = xj.compose(&body.x_tree);
+    }
+}
+
+/// Poses and motion subspaces for configuration `q` (length nq): [`forward_joints`] plus world
+/// poses `x_world`, `r_wb`, `p_wb` and world motion subspaces `s_world`.
+pub fn forward_position(model: &Model, data: &mut Data, q: &DVector<f64>) {
+    forward_joints(model, data, q);
+    for (i, body) in model.bodies.iter().enumerate() {
+        let x_up = data.x_up[i];
         data.x_world[i] = match body.parent {
             Some(p) => x_up.compose(&data.x_world[p]),
             None => x_up,

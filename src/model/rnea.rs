@@ -7,12 +7,12 @@
 //!
 //! Output: `data.tau` (nv).
 
-use super::kinematics::forward_position;
+use super::kinematics::forward_joints;
 use super::spatial::{cross_force, cross_motion, vec6, Vec6};
 use super::{Data, Model};
 use nalgebra::{DVector, Vector3};
 
-/// Generalized forces `τ = M v̇ + C(q, v)` at `(q, v, v̇)`. Runs position kinematics first.
+/// Generalized forces `τ = M v̇ + C(q, v)` at `(q, v, v̇)`. Runs the joint kinematics first.
 pub fn rnea<'a>(
     model: &Model,
     data: &'a mut Data,
@@ -20,7 +20,7 @@ pub fn rnea<'a>(
     v: &DVector<f64>,
     vdot: &DVector<f64>,
 ) -> &'a DVector<f64> {
-    forward_position(model, data, q);
+    forward_joints(model, data, q);
     rnea_at(model, data, v, Some(vdot), true)
 }
 
@@ -31,18 +31,18 @@ pub fn bias<'a>(
     q: &DVector<f64>,
     v: &DVector<f64>,
 ) -> &'a DVector<f64> {
-    forward_position(model, data, q);
+    forward_joints(model, data, q);
     rnea_at(model, data, v, None, true)
 }
 
 /// The generalized gravity force `g(q)` (`τ` at v = 0, v̇ = 0).
 pub fn gravity<'a>(model: &Model, data: &'a mut Data, q: &DVector<f64>) -> &'a DVector<f64> {
-    forward_position(model, data, q);
+    forward_joints(model, data, q);
     let v = DVector::zeros(model.nv);
     rnea_at(model, data, &v, None, true)
 }
 
-/// RNEA at the configuration of the last position kinematics call. `vdot = None` means zero;
+/// RNEA at the configuration of the last joint (or position) kinematics call. `vdot = None` means zero;
 /// `with_gravity = false` leaves gravity out.
 pub fn rnea_at<'a>(
     model: &Model,
