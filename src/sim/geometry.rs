@@ -1,0 +1,252 @@
+//! Closed-form contact geometry: signed distance, normal and witness points between the
+//! primitives of the simulator's scenes.
+//!
+//! Pairs: sphere (or point, radius 0) vs half-space (the ground), vs box (the box-jump box, the
+//! down-jump platform, tray supports and wall), vs cylinder (end-effector points vs the tray);
+//! cylinder vs half-space and cylinder vs box (tray vs wall, via the cylinder's support point).
+//! Convention: `normal` points from A (first argument's partner, the obstacle) into B (the
+//! moving primitive); `phi < 0` means overlap; `point` is the contact point midway between the
+//! witness points.
+
+use nalgebra::{Isometry3, Point3, Vector3};
+
+/// Result of a distance query.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Signed distance (m), negative when overlapping.
+    pub phi: f64,
+    /// Unit normal from the obstacle A into the moving body B (world).
+    pub normal: Vector3<f64>,
+    /// Contact point (world), midway between the witness points.
+    pub point: Vector3<f64>,
+}
+
+/// A static or moving primitive shape in world coordinates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Shape {
+    /// Half-space `{x : nᵀ(x - p) <= 0}` with outward unit normal `n` through point `p`.
+    HalfSpace {
+        /// Point on the boundary plane.
+        p: Vector3<f64>,
+        /// Outward unit normal.
+        n: Vector3<f64>,
+    },
+    /// Box with pose `pose` (centre and axes) and half extents.
+    Box {
+        /// Pose of the box centre in the world.
+        pose: Isometry3<f64>,
+        /// Half extents along the box axes (m).
+        half: Vector3<f64>,
+    },
+    /// Solid cylinder along its local z axis.
+    Cylinder {
+        /// Pose of the cylinder centre in the world.
+        pose: Isometry3<f64>,
+        /// Radius (m).
+        radius: f64,
+        /// Half length along z (m).
+        half_length: f64,
+    },
+}
+
+/// Sphere of `radius` at world centre `c` against `shape`.
+pub fn sphere_vs(shape: &Shape, c: &Vector3<f64>, radius: f64) -> Contact {
+    let (phi_center, normal) = match shape {
+        Shape::HalfSpace { p, n } => (n.dot(&(c - p)), *n),
+        Shape::Box { pose, half } => {
+            let local = pose.inverse_transform_point(&Point3::from(*c)).coords;
+            let (d, n_local) = box_distance(&local, half);
+            (d, pose.rotation * n_local)
+        }
+        Shape::Cylinder {
+            pose,
+            radius: r,
+            half_length,
+        } => {
+            let local = pose.inverse_transform_point(&Point3::from(*c)).coords;
+            let (d, n_local) = cylinder_distance(&local, *r, *half_length);
+            (d, pose.rotation * n_local)
+        }
+    };
+    let phi = phi_center - radius;
+    // Witness on B: c - r n; on A: c - (phi_center) n; midpoint.
+    let point = c - normal * ((radius + phi_center) * 0.5);
+    Contact { phi, normal, point }
+}
+
+/// Signed distance from a point (box coordinates) to a box and the outward normal.
+fn box_distance(p: &Vector3<f64>, half: &Vector3<f64>) -> (f64, Vector3<f64>) {
+    let q = p.abs() - half;
+    if q.x > 0.0 || q.y > 0.0 || q.z > 0.0 {
+        let outside = Vector3::new(q.x.max(0.0), q.y.max(0.0), q.z.max(0.0));
+        let d = outside.norm();
+        let dir = Vector3::new(
+            outside.x * p.x.signum(),
+            outside.y * p.y.signum(),
+            outside.z * p.z.signum(),
+        );
+        (d, dir / d)
+    } else {
+        // Inside: the nearest face.
+        let mut axis = 0;
+        for k in 1..3 {
+            if q[k] > q[axis] {
+                axis = k;
+            }
+        }
+        let mut n = Vector3::zeros();
+        n[axis] = if p[axis] >= 0.0 { 1.0 } else { -1.0 };
+        (q[axis], n)
+    }
+}
+
+/// Signed distance from a point (cylinder coordinates) to a solid z-cylinder and the normal.
+fn cylinder_distance(p: &Vector3<f64>, r: f64, h: f64) -> (f64, Vector3<f64>) {
+    let rho = (p.x * p.x + p.y * p.y).sqrt();
+    let radial = if rho > 1e-12 {
+        Vector3::new(p.x / rho, p.y / rho, 0.0)
+    } else {
+        Vector3::x()
+    };
+    let dr = rho - r;
+    let dz = p.z.abs() - h;
+    let zdir = Vector3::new(0.0, 0.0, if p.z >= 0.0 { 1.0 } else { -1.0 });
+    if dr > 0.0 && dz > 0.0 {
+        let v = radial * dr + zdir * dz;
+        let d = v.norm();
+        (d, v / d)
+    } else if dr > dz {
+        (dr, radial)
+    } else {
+        (dz, zdir)
+    }
+}
+
+/// A cylinder (pose, radius, half length) against a half-space or a box face: the deepest point
+/// of the cylinder along the obstacle's normal (the support point), measured to the obstacle.
+pub fn cylinder_vs(
+    shape: &Shape,
+    pose: &Isometry3<f64>,
+    radius: f64,
+    half_length: f64,
+) -> Option<Contact> {
+    let support = |dir: &Vector3<f64>| -> Vector3<f64> {
+        // Point of the cylinder farthest along `dir`.
+        let axis = pose.rotation * Vector3::z();
+        let along = axis.dot(dir);
+        let radial = dir - axis * along;
+        let rn = radial.norm();
+        let mut s = pose.translation.vector + axis * (half_length * along.signum());
+        if rn > 1e-12 {
+            s += radial * (radius / rn);
+        }
+        s
+    };
+    match shape {
+        Shape::HalfSpace { n, .. } => {
+            let s = support(&(-n));
+            let c = sphere_vs(shape, &s, 0.0);
+            Some(c)
+        }
+        Shape::Box { pose: bpose, half } => {
+            // Try each face normal; keep the face with the largest separation (SAT on face
+            // normals of the box), then measure the cylinder's support point to the box.
+            let mut best: Option<Contact> = None;
+            for k in 0..3 {
+                for sgn in [-1.0, 1.0] {
+                    let mut nl = Vector3::zeros();
+                    nl[k] = sgn;
+                    let n = bpose.rotation * nl;
+                    let s = support(&(-n));
+                    let face_p = bpose.translation.vector + n * half[k];
+                    let sep = n.dot(&(s - face_p));
+                    if best.is_none_or(|b| sep > b.phi) {
+                        best = Some(Contact {
+                            phi: sep,
+                            normal: n,
+                            point: s - n * (sep * 0.5),
+                        });
+                    }
+                }
+            }
+            best
+        }
+        Shape::Cylinder { .. } => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Translation3, UnitQuaternion};
+
+    #[test]
+    fn sphere_on_ground() {
+        let g = Shape::HalfSpace {
+            p: Vector3::zeros(),
+            n: Vector3::z(),
+        };
+        let c = sphere_vs(&g, &Vector3::new(1.0, 2.0, 0.3), 0.1);
+        assert!((c.phi - 0.2).abs() < 1e-15);
+        assert_eq!(c.normal, Vector3::z());
+        assert!((c.point.z - 0.1).abs() < 1e-15);
+        let pen = sphere_vs(&g, &Vector3::new(0.0, 0.0, 0.05), 0.1);
+        assert!((pen.phi + 0.05).abs() < 1e-15);
+    }
+
+    #[test]
+    fn sphere_vs_rotated_box() {
+        let pose = Isometry3::from_parts(
+            Translation3::new(1.0, 0.0, 0.25),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.5),
+        );
+        let b = Shape::Box {
+            pose,
+            half: Vector3::new(0.5, 0.5, 0.25),
+        };
+        // Above the top face.
+        let c = sphere_vs(&b, &Vector3::new(1.1, 0.1, 0.8), 0.0);
+        assert!((c.phi - 0.3).abs() < 1e-12 && (c.normal - Vector3::z()).norm() < 1e-12);
+        // Inside, near the top face.
+        let c = sphere_vs(&b, &Vector3::new(1.0, 0.0, 0.45), 0.0);
+        assert!((c.phi + 0.05).abs() < 1e-12 && (c.normal - Vector3::z()).norm() < 1e-12);
+        // Beyond a corner edge: distance to the edge.
+        let corner = pose * Point3::new(0.5, 0.5, 0.25);
+        let out = corner.coords + pose.rotation * Vector3::new(0.3, 0.4, 0.0);
+        let c = sphere_vs(&b, &out, 0.0);
+        assert!((c.phi - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sphere_vs_cylinder_top_and_side() {
+        let pose = Isometry3::translation(0.0, 0.0, 0.5);
+        let cyl = Shape::Cylinder {
+            pose,
+            radius: 0.228,
+            half_length: 0.011,
+        };
+        let c = sphere_vs(&cyl, &Vector3::new(0.1, 0.0, 0.5 - 0.011 - 0.02), 0.005);
+        assert!((c.phi - 0.015).abs() < 1e-12);
+        assert!((c.normal + Vector3::z()).norm() < 1e-12);
+        let c = sphere_vs(&cyl, &Vector3::new(0.3, 0.0, 0.5), 0.0);
+        assert!((c.phi - 0.072).abs() < 1e-12 && (c.normal - Vector3::x()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn cylinder_against_wall_and_ground() {
+        let tray = Isometry3::translation(0.0, 0.0, 0.1);
+        let ground = Shape::HalfSpace {
+            p: Vector3::zeros(),
+            n: Vector3::z(),
+        };
+        let c = cylinder_vs(&ground, &tray, 0.2, 0.01).unwrap();
+        assert!((c.phi - 0.09).abs() < 1e-12);
+        let wall = Shape::Box {
+            pose: Isometry3::translation(0.0, 0.35, 0.1),
+            half: Vector3::new(0.5, 0.1, 0.3),
+        };
+        let c = cylinder_vs(&wall, &tray, 0.2, 0.01).unwrap();
+        assert!((c.phi - 0.05).abs() < 1e-12, "{}", c.phi);
+        assert!((c.normal + Vector3::y()).norm() < 1e-12);
+    }
+}
