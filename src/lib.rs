@@ -17,3 +17,4 @@
 pub mod cli;
 pub mod config;
 pub mod model;
+pub mod sim;
