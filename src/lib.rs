@@ -17,4 +17,5 @@
 pub mod cli;
 pub mod config;
 pub mod model;
+pub mod plant;
 pub mod sim;
