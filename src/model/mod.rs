@@ -30,6 +30,7 @@ pub mod jacobian;
 pub mod joint;
 pub mod kinematics;
 pub mod rnea;
+pub mod samples;
 pub mod spatial;
 pub mod urdf;
 

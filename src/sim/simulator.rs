@@ -28,7 +28,7 @@ use super::world::{ContactLaw, ContactParams, World};
 use crate::model::constraints::BodyPoint;
 use crate::model::{self, jacobian, Data};
 use crate::plant::{Observation, Plant};
-use nalgebra::{DMatrix, DVector, Isometry3, Point3, Vector3};
+use nalgebra::{DMatrix, DVector, Isometry3, Vector3};
 
 /// Errors building a simulator.
 #[derive(Debug, thiserror::Error)]
@@ -111,7 +111,11 @@ pub struct Simulator {
 }
 
 fn tangent_frame(n: &Vector3<f64>) -> [Vector3<f64>; 3] {
-    let a = if n.y.abs() < 0.9 { Vector3::y() } else { Vector3::x() };
+    let a = if n.y.abs() < 0.9 {
+        Vector3::y()
+    } else {
+        Vector3::x()
+    };
     let t1 = a.cross(n).normalize();
     let t2 = n.cross(&t1);
     [t1, t2, *n]
@@ -134,14 +138,20 @@ impl Simulator {
             return Err(SimError::Setup("initial state is not finite".into()));
         }
         if !(world.dt > 0.0 && world.dt.is_finite()) {
-            return Err(SimError::Setup(format!("time step {} must be > 0", world.dt)));
+            return Err(SimError::Setup(format!(
+                "time step {} must be > 0",
+                world.dt
+            )));
         }
         if world.damping.len() != m.nv {
-            return Err(SimError::Setup("damping must have one entry per velocity".into()));
+            return Err(SimError::Setup(
+                "damping must have one entry per velocity".into(),
+            ));
         }
         let nv = m.nv;
-        let max_rows = 3 * (world.points.len() * (world.obstacles.len() + world.cylinders.len())
-            + 16 * world.cylinders.len() * world.obstacles.len().max(1))
+        let max_rows = 3
+            * (world.points.len() * (world.obstacles.len() + world.cylinders.len())
+                + 16 * world.cylinders.len() * world.obstacles.len().max(1))
             + world.rods.len()
             + 2 * nv;
         let solver = SapSolver::new(nv, max_rows, SapParameters::default())
@@ -230,21 +240,17 @@ impl Simulator {
         model::kinematics::forward_velocity(&self.world.model, &mut self.data, &self.q, &self.v);
     }
 
-    fn collect_candidates(&mut self) {
-        let w = &self.world;
-        let d = &self.data;
-        self.candidates.clear();
+    fn collect_candidates(w: &World, d: &Data, candidates: &mut Vec<Candidate>) {
+        candidates.clear();
         let dt = w.dt;
         let margin = |vn: f64| 0.002f64.max(2.0 * dt * vn.abs());
-        let planar = |frame: &[Vector3<f64>; 3]| frame;
-        let _ = planar;
         for (pi, p) in w.points.iter().enumerate() {
             let c = p.point.position(d);
             let vel = p.point.velocity(d);
             for (oi, o) in w.obstacles.iter().enumerate() {
                 let g = geometry::sphere_vs(&o.shape, &c, p.radius);
                 if g.phi < margin(vel.dot(&g.normal)) {
-                    self.candidates.push(Candidate {
+                    candidates.push(Candidate {
                         source: pi,
                         target: oi,
                         position: c - g.normal * p.radius,
@@ -257,11 +263,14 @@ impl Simulator {
             }
             for (ci, cyl) in w.cylinders.iter().enumerate() {
                 let pose = body_pose(d, cyl.body) * cyl.pose;
-                let shape =
-                    Shape::Cylinder { pose, radius: cyl.radius, half_length: cyl.half_length };
+                let shape = Shape::Cylinder {
+                    pose,
+                    radius: cyl.radius,
+                    half_length: cyl.half_length,
+                };
                 let g = geometry::sphere_vs(&shape, &c, p.radius);
                 if g.phi < margin(vel.dot(&g.normal)) {
-                    self.candidates.push(Candidate {
+                    candidates.push(Candidate {
                         source: pi,
                         target: w.obstacles.len() + ci,
                         position: c - g.normal * p.radius,
@@ -281,7 +290,7 @@ impl Simulator {
                 let src = w.points.len() + ci;
                 for g in cylinder_patch(&o.shape, &pose, cyl.radius, cyl.half_length) {
                     if g.phi < 0.002 {
-                        self.candidates.push(Candidate {
+                        candidates.push(Candidate {
                             source: src,
                             target: oi,
                             position: g.point,
@@ -329,15 +338,34 @@ impl Simulator {
             self.tau[s.v_idx] -=
                 s.stiffness * (self.q[s.q_idx] - s.rest) + dt * s.stiffness * self.v[s.v_idx];
         }
-        // v* = v⁰ + δt A⁻¹ k̃.
+        // v* = v⁰ + δt A⁻¹ k̃. The velocity-product (Coriolis, centrifugal) terms are then
+        // re-evaluated at the mean of v⁰ and this predictor (one more RNEA), which removes the
+        // secular energy gain of evaluating them at v⁰ alone.
+        let chol = self.a_mat.clone().cholesky();
         self.v_star.copy_from(&self.tau);
-        match self.a_mat.clone().cholesky() {
+        match &chol {
             Some(ch) => ch.solve_mut(&mut self.v_star),
             None => self.v_star.fill(0.0),
         }
         self.v_star *= dt;
         self.v_star += &self.v;
-        if self.problem.reset(dt, &self.a_mat, &self.v_star, &self.v).is_err() {
+        let c0 = self.data.tau.clone();
+        let v_mid = (&self.v + &self.v_star) * 0.5;
+        model::rnea::rnea_at(m, &mut self.data, &v_mid, None, true);
+        self.tau += &c0;
+        self.tau -= &self.data.tau;
+        self.v_star.copy_from(&self.tau);
+        match &chol {
+            Some(ch) => ch.solve_mut(&mut self.v_star),
+            None => self.v_star.fill(0.0),
+        }
+        self.v_star *= dt;
+        self.v_star += &self.v;
+        if self
+            .problem
+            .reset(dt, &self.a_mat, &self.v_star, &self.v)
+            .is_err()
+        {
             // Non-finite state: keep the state (a step cannot fail) and count it.
             self.nonconverged += 1;
             self.t += dt;
@@ -350,7 +378,8 @@ impl Simulator {
         for r in &self.world.rods {
             let g0 = r.distance.phi(&self.data);
             stats.max_rod_error = stats.max_rod_error.max(g0.abs());
-            r.distance.jacobian(m, &self.data, &mut self.jrow, 0, &mut self.jb);
+            r.distance
+                .jacobian(m, &self.data, &mut self.jrow, 0, &mut self.jb);
             let tau_r = if r.stiffness.is_finite() && r.stiffness > 0.0 {
                 r.damping / r.stiffness
             } else {
@@ -371,15 +400,19 @@ impl Simulator {
                 self.jrow.fill(0.0);
                 if lim.lower.is_finite() && qk - lim.lower < window {
                     self.jrow[(0, k)] = 1.0;
-                    let _ = self.problem.add_constraint(Limit::near_rigid(qk - lim.lower, dt), &self.jrow);
+                    let _ = self
+                        .problem
+                        .add_constraint(Limit::near_rigid(qk - lim.lower, dt), &self.jrow);
                 }
                 if lim.upper.is_finite() && lim.upper - qk < window {
                     self.jrow[(0, k)] = -1.0;
-                    let _ = self.problem.add_constraint(Limit::near_rigid(lim.upper - qk, dt), &self.jrow);
+                    let _ = self
+                        .problem
+                        .add_constraint(Limit::near_rigid(lim.upper - qk, dt), &self.jrow);
                 }
             }
         }
-        self.collect_candidates();
+        Self::collect_candidates(&self.world, &self.data, &mut self.candidates);
         let mut contact_ids = Vec::with_capacity(self.candidates.len());
         for c in &mut self.candidates {
             stats.max_penetration = stats.max_penetration.max(-c.phi);
@@ -393,7 +426,12 @@ impl Simulator {
                     let cyl = &w.cylinders[c.target - w.obstacles.len()];
                     (Some(cyl.body), cyl.params)
                 };
-                (p.point.body, body_a, params, p.friction.unwrap_or(params.friction))
+                (
+                    p.point.body,
+                    body_a,
+                    params,
+                    p.friction.unwrap_or(params.friction),
+                )
             } else {
                 let cyl = &w.cylinders[c.source - w.points.len()];
                 let params = w.obstacles[c.target].params;
@@ -406,8 +444,6 @@ impl Simulator {
             }
             // Rows [t1, t2, n]; a tangent row that is identically zero (planar robots) is
             // dropped, giving the 2-D cone [t, n].
-            let mut rows = [[0.0; 3]; 3];
-            let _ = &mut rows;
             for (r, axis) in c.frame.iter().enumerate() {
                 let row = axis.transpose() * &self.jb;
                 self.jc.set_row(r, &row);
@@ -448,7 +484,11 @@ impl Simulator {
         for (c, id) in self.candidates.iter().zip(&contact_ids) {
             let Some(id) = id else { continue };
             let g = self.solver.impulse(*id);
-            let (gt1, gt2, gn) = if c.rows == 2 { (g[0], 0.0, g[1]) } else { (g[0], g[1], g[2]) };
+            let (gt1, gt2, gn) = if c.rows == 2 {
+                (g[0], 0.0, g[1])
+            } else {
+                (g[0], g[1], g[2])
+            };
             let f = (c.frame[0] * gt1 + c.frame[1] * gt2 + c.frame[2] * gn) / dt;
             if f.norm() > 0.0 {
                 self.contacts.push(ContactReport {
@@ -496,7 +536,11 @@ fn cylinder_patch(
     let axis = pose.rotation * Vector3::z();
     let flat = 5f64.to_radians().cos();
     let mut out = Vec::new();
-    let single = || geometry::cylinder_vs(shape, pose, radius, half_length).into_iter().collect();
+    let single = || {
+        geometry::cylinder_vs(shape, pose, radius, half_length)
+            .into_iter()
+            .collect()
+    };
     match shape {
         Shape::HalfSpace { p, n } => {
             let along = axis.dot(n);
@@ -511,7 +555,11 @@ fn cylinder_patch(
                 let th = k as f64 * std::f64::consts::FRAC_PI_4;
                 let x = c + (e1 * th.cos() + e2 * th.sin()) * radius;
                 let phi = n.dot(&(x - p));
-                out.push(geometry::Contact { phi, normal: *n, point: x - n * (phi * 0.5) });
+                out.push(geometry::Contact {
+                    phi,
+                    normal: *n,
+                    point: x - n * (phi * 0.5),
+                });
             }
             out
         }
@@ -526,7 +574,9 @@ fn cylinder_patch(
                 return vec![sup];
             }
             let nl = bp.rotation.inverse() * n;
-            let k = (0..3).max_by(|&a, &b| nl[a].abs().total_cmp(&nl[b].abs())).unwrap_or(2);
+            let k = (0..3)
+                .max_by(|&a, &b| nl[a].abs().total_cmp(&nl[b].abs()))
+                .unwrap_or(2);
             let (i, j) = ((k + 1) % 3, (k + 2) % 3);
             let face_c = bp.translation.vector + n * half[k];
             let ei = bp.rotation * Vector3::ith(i, 1.0);
@@ -578,10 +628,12 @@ fn cylinder_patch(
                 let on_face = face_c + ei * x + ej * y;
                 // The cylinder's end-face point above it, along the face normal.
                 let h = (c - on_face).dot(&axis) / along;
-                let on_cyl = on_face + n * h;
                 let phi = h;
-                let _ = Point3::from(on_cyl);
-                out.push(geometry::Contact { phi, normal: n, point: on_face + n * (phi * 0.5) });
+                out.push(geometry::Contact {
+                    phi,
+                    normal: n,
+                    point: on_face + n * (phi * 0.5),
+                });
             }
             out
         }
@@ -607,7 +659,11 @@ impl Plant for Simulator {
     }
 
     fn observe(&self) -> Observation {
-        Observation { t: self.t, q: self.q.clone(), v: self.v.clone() }
+        Observation {
+            t: self.t,
+            q: self.q.clone(),
+            v: self.v.clone(),
+        }
     }
 
     fn command(&mut self, u: &[f64]) {
