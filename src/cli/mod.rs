@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod validate;
+
 /// Model-based control of dynamic robots through contact.
 #[derive(Debug, Parser)]
 #[command(name = "ctl", version, about)]
@@ -24,9 +26,6 @@ enum Command {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Validate { paths } => {
-            let _ = paths;
-            ExitCode::SUCCESS
-        }
+        Command::Validate { paths } => validate::run(paths),
     }
 }

@@ -1,0 +1,1 @@
+//! Unit tests of the config loaders (task overrides, path resolution, serialization).
