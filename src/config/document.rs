@@ -25,6 +25,9 @@ use toml::{Spanned, Table, Value};
 /// Upper bound on repair rounds per file, so a pathological file cannot loop for long.
 const MAX_REPAIRS: usize = 256;
 
+/// Syntax errors shown per file (a non-TOML file can have one per line).
+const MAX_SYNTAX_ERRORS: usize = 10;
+
 /// One step of a key path: a table key or an array index.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub(crate) enum Seg {
@@ -213,15 +216,24 @@ impl Document {
         let (parsed, syntax) = DeTable::parse_recoverable(&text);
         if !syntax.is_empty() {
             let mut errors = ConfigErrors::default();
-            for e in syntax {
+            let total = syntax.len();
+            for e in syntax.into_iter().take(MAX_SYNTAX_ERRORS) {
                 let span = e.span().filter(|s| s.start <= text.len());
                 let (message, expected) = split_message(e.message());
                 errors
                     .errors
                     .push(doc.error_at(span, format!("syntax: {message}"), expected));
             }
-            errors.sources.insert(doc.file.clone(), text.clone());
             errors.sort();
+            if total > MAX_SYNTAX_ERRORS {
+                let mut more = ConfigError::whole_file(
+                    &doc.file,
+                    format!("{} more syntax errors not shown", total - MAX_SYNTAX_ERRORS),
+                );
+                more.expected = Some("expected a TOML file".to_owned());
+                errors.errors.push(more);
+            }
+            errors.sources.insert(doc.file.clone(), text.clone());
             return Err(errors);
         }
 

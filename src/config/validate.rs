@@ -33,12 +33,14 @@ pub struct FileReport {
 pub struct Report {
     /// One entry per file checked, in the order checked.
     pub files: Vec<FileReport>,
+    /// Problems with the given paths themselves (not found, folder without `.toml` files).
+    pub path_errors: Vec<ConfigError>,
 }
 
 impl Report {
     /// Total number of problems.
     pub fn problem_count(&self) -> usize {
-        self.files.iter().map(|f| f.errors.len()).sum()
+        self.path_errors.len() + self.files.iter().map(|f| f.errors.len()).sum::<usize>()
     }
 
     /// True if no file has a problem.
@@ -49,6 +51,7 @@ impl Report {
     /// All problems, with the sources needed to show them.
     pub fn errors(&self) -> ConfigErrors {
         let mut out = ConfigErrors::default();
+        out.errors.extend(self.path_errors.iter().cloned());
         for f in &self.files {
             out.errors.extend(f.errors.iter().cloned());
             if let (false, Some(s)) = (f.errors.is_empty(), &f.source) {
@@ -82,14 +85,13 @@ impl Report {
             format!(" ({})", parts.join(", "))
         };
         let problems = self.problem_count();
-        let bad = self.files.iter().filter(|f| !f.errors.is_empty()).count();
+        let bad =
+            self.files.iter().filter(|f| !f.errors.is_empty()).count() + self.path_errors.len();
         let result = match problems {
             0 => "no problems".to_owned(),
             1 => "1 problem".to_owned(),
-            p => format!(
-                "{p} problems in {bad} file{}",
-                if bad == 1 { "" } else { "s" }
-            ),
+            p if bad == 1 => format!("{p} problems in 1 file"),
+            p => format!("{p} problems in {bad} files"),
         };
         format!("checked {n} {files}{kinds}: {result}")
     }
@@ -104,21 +106,16 @@ pub fn validate_path(path: &Path) -> Report {
 /// panics; unreadable paths are reported as problems.
 pub fn validate_paths(paths: &[PathBuf]) -> Report {
     let mut loader = Loader::default();
-    let mut problems: Vec<FileReport> = Vec::new();
+    let mut path_errors: Vec<ConfigError> = Vec::new();
     for path in paths {
         if path.is_dir() {
             let mut files = Vec::new();
             collect_tomls(path, 0, &mut files);
             if files.is_empty() {
-                problems.push(FileReport {
-                    path: path.clone(),
-                    kind: None,
-                    errors: vec![ConfigError::whole_file(
-                        path,
-                        "folder contains no .toml files",
-                    )],
-                    source: None,
-                });
+                path_errors.push(ConfigError::whole_file(
+                    path,
+                    "folder contains no .toml files",
+                ));
             }
             for f in files {
                 check_file(&mut loader, &f);
@@ -126,15 +123,10 @@ pub fn validate_paths(paths: &[PathBuf]) -> Report {
         } else if path.exists() {
             check_file(&mut loader, path);
         } else {
-            problems.push(FileReport {
-                path: path.clone(),
-                kind: None,
-                errors: vec![ConfigError::whole_file(path, "file or folder not found")],
-                source: None,
-            });
+            path_errors.push(ConfigError::whole_file(path, "file or folder not found"));
         }
     }
-    let mut files: Vec<FileReport> = loader
+    let files = loader
         .entries
         .into_iter()
         .map(|e| FileReport {
@@ -144,8 +136,7 @@ pub fn validate_paths(paths: &[PathBuf]) -> Report {
             source: e.source,
         })
         .collect();
-    files.extend(problems);
-    Report { files }
+    Report { files, path_errors }
 }
 
 /// Checks one file as the kind its folder or keys say.
