@@ -59,6 +59,12 @@ impl Checker {
         );
     }
 
+    /// True if decoding repaired `path` or an ancestor: its value is a placeholder, so checks
+    /// that depend on it should be skipped.
+    pub(crate) fn is_poisoned(&self, path: &KeyPath) -> bool {
+        self.poisoned.iter().any(|p| path.starts_with(p))
+    }
+
     /// The problems found, in the order found.
     pub(crate) fn into_issues(self) -> Vec<Issue> {
         self.issues
@@ -129,7 +135,7 @@ impl Checker {
     /// Requires the array at `path` to have `want` elements; `what` says what they index.
     pub(crate) fn length(&mut self, path: KeyPath, got: usize, want: usize, what: &str) {
         if got != want {
-            let name = display_name(&path);
+            let name = path.to_string();
             self.value(
                 path,
                 format!(
@@ -194,13 +200,18 @@ impl Checker {
 }
 
 /// The name shown in messages: the last key and any indices after it (`kp[2]`).
+/// A key directly inside a table (not an array element) is qualified by that table's key:
+/// `sim.dt`, `mu.tray_ee`, but `gear_ratio` for `actuators[2].gear_ratio`.
 pub(crate) fn display_name(path: &KeyPath) -> String {
-    let start = path
-        .0
-        .iter()
-        .rposition(|s| matches!(s, Seg::Key(_)))
-        .unwrap_or(0);
-    KeyPath(path.0[start..].to_vec()).to_string()
+    let segs = &path.0;
+    let Some(last) = segs.iter().rposition(|s| matches!(s, Seg::Key(_))) else {
+        return path.to_string();
+    };
+    let start = match last.checked_sub(1).map(|i| &segs[i]) {
+        Some(Seg::Key(_)) => last - 1,
+        _ => last,
+    };
+    KeyPath(segs[start..].to_vec()).to_string()
 }
 
 /// The candidate closest to `name` by edit distance, if close enough to be a likely typo.
@@ -250,6 +261,20 @@ mod tests {
     }
 
     #[test]
+    fn display_names_qualify_table_keys_only() {
+        assert_eq!(display_name(&kp!["duration"]), "duration");
+        assert_eq!(display_name(&kp!["c3", "mu", "tray_ee"]), "mu.tray_ee");
+        assert_eq!(
+            display_name(&kp!["actuators", 2usize, "gear_ratio"]),
+            "gear_ratio"
+        );
+        assert_eq!(
+            display_name(&kp!["osc", "objectives", 0usize, "kp", 1usize]),
+            "kp[1]"
+        );
+    }
+
+    #[test]
     fn range_checks_record_paths_and_skip_poisoned() {
         let mut c = Checker::new(vec![kp!["bad"]]);
         c.positive(kp!["sim", "dt"], -0.001);
@@ -258,8 +283,8 @@ mod tests {
         c.all_non_negative(&kp!["kp"], &[1.0, -2.0]);
         let issues = c.into_issues();
         assert_eq!(issues.len(), 2);
-        assert_eq!(issues[0].message, "dt = -0.001 is not positive");
-        assert_eq!(issues[0].expected.as_deref(), Some("expected dt > 0"));
+        assert_eq!(issues[0].message, "sim.dt = -0.001 is not positive");
+        assert_eq!(issues[0].expected.as_deref(), Some("expected sim.dt > 0"));
         assert_eq!(issues[1].path.to_string(), "kp[1]");
         assert_eq!(issues[1].message, "kp[1] = -2 is negative");
     }

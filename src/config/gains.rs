@@ -380,6 +380,11 @@ fn check_objective(
             );
         }
     };
+    // With a repaired (placeholder) kind, kind-dependent checks would only mislead.
+    if c.is_poisoned(&p.join("kind")) {
+        gain_ranges(o, p, c);
+        return;
+    }
     let needs_frame = matches!(
         o.kind,
         ObjectiveKind::Translational | ObjectiveKind::Rotational
@@ -480,11 +485,19 @@ fn check_objective(
                 "axis (x, y, z)"
             };
             c.value(
-                path.clone(),
+                path,
                 format!("{key} has {} entries", d.0.len()),
                 format!("1 (for all) or {dim}, one per {what}"),
             );
         }
+    }
+    gain_ranges(o, p, c);
+}
+
+/// Requires W, K_p and K_d of an objective to be >= 0.
+fn gain_ranges(o: &OscObjective, p: &KeyPath, c: &mut Checker) {
+    for (key, d) in [("w", &o.w), ("kp", &o.kp), ("kd", &o.kd)] {
+        let path = p.join(key);
         if d.0.len() == 1 {
             c.non_negative(path, d.0[0]);
         } else {

@@ -579,8 +579,8 @@ fn check_fields(r: &RobotConfig, urdf: Option<&UrdfNames>, c: &mut Checker) {
         "contact",
     );
 
-    // Poses: coordinate names and normalised quaternions.
-    if let Some(u) = urdf {
+    // Poses: coordinate names and normalised quaternions (not with a placeholder base kind).
+    if let (Some(u), false) = (urdf, c.is_poisoned(&kp!["base"])) {
         let names = coordinate_names(r, u);
         for (pose, coords) in &r.poses {
             check_configuration(
