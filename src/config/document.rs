@@ -356,7 +356,8 @@ impl Document {
     /// the key or value at the path, else the nearest enclosing entry written in the file.
     pub(crate) fn locate(&self, issue: &Issue) -> ConfigError {
         if let Some((_, text)) = self.overrides.iter().find(|(p, _)| {
-            issue.path.starts_with(p) || p.starts_with(&issue.path) && issue.at == At::Key
+            // At or under an overridden value, or an unknown key on the way to one.
+            issue.path.starts_with(p) || (p.starts_with(&issue.path) && issue.at == At::Key)
         }) {
             let mut e = ConfigError::whole_file(
                 &self.file,

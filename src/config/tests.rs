@@ -184,7 +184,7 @@ fn override_values_are_checked_like_file_values() {
     let m = messages(&e);
     assert_eq!(m.len(), 1, "{m:?}");
     assert!(
-        m[0].contains("in `--set sim.dt=-1`: dt = -1 is not positive"),
+        m[0].contains("in `--set sim.dt=-1`: sim.dt = -1 is not positive"),
         "{m:?}"
     );
     let e = load_task(
