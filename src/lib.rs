@@ -19,3 +19,4 @@ pub mod config;
 pub mod model;
 pub mod plant;
 pub mod sim;
+pub mod task;

@@ -92,6 +92,21 @@ pub struct WorldConfig {
     /// Fixed boxes.
     #[serde(default)]
     pub boxes: Vec<WorldBox>,
+    /// Contact normal stiffness, N/m, > 0 (default 2e5: about 0.4 mm of penetration per toe
+    /// for a standing Cassie; contact-sim.md §3.10).
+    #[serde(default = "default_stiffness")]
+    pub contact_stiffness: f64,
+    /// Contact dissipation time constant τ_d, s, >= 0 (default 0.01; contact-sim.md §3.3).
+    #[serde(default = "default_dissipation")]
+    pub contact_dissipation: f64,
+}
+
+fn default_stiffness() -> f64 {
+    2e5
+}
+
+fn default_dissipation() -> f64 {
+    0.01
 }
 
 fn yes() -> bool {
@@ -108,6 +123,8 @@ impl Default for WorldConfig {
             ground: true,
             mu: default_mu(),
             boxes: Vec::new(),
+            contact_stiffness: default_stiffness(),
+            contact_dissipation: default_dissipation(),
         }
     }
 }
@@ -387,6 +404,8 @@ fn check_plain_fields(t: &TaskConfig, c: &mut Checker) {
         );
     }
     c.positive(kp!["world", "mu"], t.world.mu);
+    c.positive(kp!["world", "contact_stiffness"], t.world.contact_stiffness);
+    c.non_negative(kp!["world", "contact_dissipation"], t.world.contact_dissipation);
     let boxes = kp!["world", "boxes"];
     c.unique(
         &boxes,

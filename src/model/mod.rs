@@ -48,8 +48,8 @@ pub enum BaseKind {
     Fixed,
     /// Root link on a free-floating joint (quaternion + position, world-frame twist).
     Floating,
-    /// Root link on a planar joint: x, z translation and pitch about y (`base_x`, `base_z`,
-    /// `base_ry`).
+    /// Root link on a planar joint: x, z translation and pitch about y (positions `base_x`,
+    /// `base_z`, `base_pitch`; velocities `base_vx`, `base_vz`, `base_wy`).
     Planar,
 }
 

@@ -115,6 +115,22 @@ impl Builder {
         inertia: Inertia,
         limits: JointLimits,
     ) -> usize {
+        self.push_named(name, joint_name, None, parent, joint, x_tree, inertia, limits)
+    }
+
+    /// As `push_body`, with the (q, v) coordinate names of a one-dof joint given explicitly.
+    #[allow(clippy::too_many_arguments)]
+    fn push_named(
+        &mut self,
+        name: &str,
+        joint_name: &str,
+        coords: Option<(&str, &str)>,
+        parent: Option<usize>,
+        joint: JointKind,
+        x_tree: Transform,
+        inertia: Inertia,
+        limits: JointLimits,
+    ) -> usize {
         let id = self.bodies.len();
         let (q_idx, v_idx) = (self.nq, self.nv);
         match joint {
@@ -131,8 +147,16 @@ impl Builder {
                 }
             }
             _ => {
-                self.q_names.push(joint_name.to_string());
-                self.v_names.push(format!("{joint_name}dot"));
+                match coords {
+                    Some((qn, vn)) => {
+                        self.q_names.push(qn.to_string());
+                        self.v_names.push(vn.to_string());
+                    }
+                    None => {
+                        self.q_names.push(joint_name.to_string());
+                        self.v_names.push(format!("{joint_name}dot"));
+                    }
+                }
                 self.limits.push(limits);
                 self.v_body.push(id);
             }
@@ -222,27 +246,30 @@ pub fn from_urdf_str(text: &str, base: BaseKind) -> Result<Model, ModelError> {
             UNLIMITED,
         )),
         BaseKind::Planar => {
-            let bx = b.push_body(
+            let bx = b.push_named(
                 "base_x_link",
                 "base_x",
+                Some(("base_x", "base_vx")),
                 None,
                 JointKind::Prismatic { axis: Vector3::x() },
                 Transform::identity(),
                 Inertia::zero(),
                 UNLIMITED,
             );
-            let bz = b.push_body(
+            let bz = b.push_named(
                 "base_z_link",
                 "base_z",
+                Some(("base_z", "base_vz")),
                 Some(bx),
                 JointKind::Prismatic { axis: Vector3::z() },
                 Transform::identity(),
                 Inertia::zero(),
                 UNLIMITED,
             );
-            Some(b.push_body(
+            Some(b.push_named(
                 root,
-                "base_ry",
+                "base_pitch",
+                Some(("base_pitch", "base_wy")),
                 Some(bz),
                 JointKind::Revolute { axis: Vector3::y() },
                 Transform::identity(),

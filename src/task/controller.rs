@@ -1,0 +1,75 @@
+//! The simplest controllers a task can name: zero torque and a joint PD hold
+//! (`u = kp (q_target - q) - kd q̇` per actuated joint). The OSC-based pipelines come with their
+//! own issues; they implement the same [`Controller`] trait.
+
+use super::TaskError;
+use crate::config::{ControllerKind, LoadedTask};
+use crate::plant::Observation;
+
+/// A controller: one tick maps the measured state to a torque command (one entry per plant
+/// actuator, N m).
+pub trait Controller {
+    /// Computes the command for `obs`.
+    fn tick(&mut self, obs: &Observation) -> &[f64];
+}
+
+/// Zero torque.
+#[derive(Debug)]
+pub struct Passive {
+    u: Vec<f64>,
+}
+
+impl Controller for Passive {
+    fn tick(&mut self, _obs: &Observation) -> &[f64] {
+        &self.u
+    }
+}
+
+/// Joint PD on the actuated joints, by name, in plant coordinates.
+#[derive(Debug)]
+pub struct JointPd {
+    /// Per actuator: (q index, v index, kp, kd, target).
+    terms: Vec<(usize, usize, f64, f64, f64)>,
+    u: Vec<f64>,
+}
+
+impl Controller for JointPd {
+    fn tick(&mut self, obs: &Observation) -> &[f64] {
+        for (k, &(iq, iv, kp, kd, target)) in self.terms.iter().enumerate() {
+            self.u[k] = kp * (target - obs.q[iq]) - kd * obs.v[iv];
+        }
+        &self.u
+    }
+}
+
+/// Builds the controller of a task for a plant with coordinates `q_names`, `v_names` and
+/// actuators `actuators` (plant order, as (actuator name, joint name)).
+pub fn build(
+    task: &LoadedTask,
+    q_names: &[String],
+    v_names: &[String],
+    actuators: &[(String, String)],
+) -> Result<Box<dyn Controller>, TaskError> {
+    match task.task.controller.kind {
+        ControllerKind::None => Ok(Box::new(Passive { u: vec![0.0; actuators.len()] })),
+        ControllerKind::JointPd => {
+            let pd = task.task.controller.joint_pd.as_ref().ok_or_else(|| {
+                TaskError::Setup("controller kind joint_pd without [controller.joint_pd]".into())
+            })?;
+            let targets = task.joint_pd_targets().unwrap_or_default();
+            let mut terms = Vec::new();
+            for (_, joint) in actuators {
+                let iq = q_names.iter().position(|n| n == joint);
+                let iv = v_names.iter().position(|n| *n == format!("{joint}dot"));
+                let (Some(iq), Some(iv)) = (iq, iv) else {
+                    return Err(TaskError::Setup(format!("actuated joint `{joint}` not in the plant")));
+                };
+                let kp = pd.kp.get(joint).unwrap_or(0.0);
+                let kd = pd.kd.get(joint).unwrap_or(0.0);
+                let target = targets.get(joint).copied().unwrap_or(0.0);
+                terms.push((iq, iv, kp, kd, target));
+            }
+            Ok(Box::new(JointPd { u: vec![0.0; terms.len()], terms }))
+        }
+    }
+}

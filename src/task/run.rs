@@ -1,0 +1,250 @@
+//! `ctl run`: drive a task's controller against the simulator on one simulated clock and write
+//! the run folder `runs/<task>-<UTC timestamp>/` with `run.mcap`, `summary.json` and the fully
+//! resolved config (`resolved.toml`, plus the robot files it used), so a run can be reproduced
+//! from its folder alone.
+
+use super::{build_model, build_world, controller, initial_state, TaskError};
+use crate::config::LoadedTask;
+use crate::model::JointKind;
+use crate::plant::Plant;
+use crate::sim::Simulator;
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+/// Options of one run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Override of the task's duration (s).
+    pub duration: Option<f64>,
+    /// Folder under which the run folder is made (default `runs`).
+    pub out: Option<PathBuf>,
+    /// Write no files (used by tests and sweeps that only need the summary).
+    pub dry: bool,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// Ran for the whole duration.
+    Completed,
+    /// Stopped by the user (Ctrl-C); the log is complete up to that time.
+    Interrupted,
+    /// The state became non-finite.
+    Fault,
+}
+
+/// What happened in a run (`summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Task name.
+    pub task: String,
+    /// How it ended.
+    pub ending: Ending,
+    /// Simulated time reached (s).
+    pub duration: f64,
+    /// Simulation steps.
+    pub steps: u64,
+    /// Time step (s).
+    pub dt: f64,
+    /// Wall-clock time of the simulation loop (s).
+    pub wall_time: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+    /// Mean wall time per simulation step (µs), controller and logging included.
+    pub step_time_us: f64,
+    /// Largest penetration of any contact (m).
+    pub max_penetration: f64,
+    /// Largest loop-closure error |φ| (m).
+    pub max_loop_closure_error: f64,
+    /// Largest horizontal distance a contact point slid while in contact (m).
+    pub max_contact_slip: f64,
+    /// Lowest height of the floating base (m), if the robot has one.
+    pub min_base_height: Option<f64>,
+    /// Largest tilt of the floating base from upright (deg), if any.
+    pub max_base_tilt_deg: Option<f64>,
+    /// Final position of the floating base (m), if any.
+    pub final_base_position: Option<[f64; 3]>,
+    /// Steps whose contact solve did not converge.
+    pub nonconverged_steps: u64,
+    /// Mean and largest Newton iterations per step.
+    pub newton_iterations_mean: f64,
+    /// Largest Newton iterations in a step.
+    pub newton_iterations_max: usize,
+    /// Faults, in order of occurrence.
+    pub faults: Vec<String>,
+    /// The run folder, if files were written.
+    pub run_dir: Option<String>,
+}
+
+/// Set by the Ctrl-C handler; the loop finishes the log cleanly and stops.
+pub static INTERRUPT: AtomicBool = AtomicBool::new(false);
+
+/// UTC timestamp `YYYYMMDDTHHMMSSZ` of now.
+pub fn utc_stamp() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z", rem / 3600, (rem % 3600) / 60, rem % 60)
+}
+
+/// Per-step observer used by the loop (progress bars, logging).
+pub trait Observer {
+    /// Called after every simulation step.
+    fn on_step(&mut self, sim: &Simulator, commanded: &[f64]);
+}
+
+impl Observer for () {
+    fn on_step(&mut self, _sim: &Simulator, _commanded: &[f64]) {}
+}
+
+/// Runs a loaded task in the simulator; `observer` sees every step.
+pub fn simulate(
+    task: &LoadedTask,
+    opts: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<(Summary, Simulator), TaskError> {
+    let m = build_model(&task.robot)?;
+    let (q0, v0) = initial_state(task, &m)?;
+    let world = build_world(task, m)?;
+    let actuators: Vec<(String, String)> = task
+        .robot
+        .actuators
+        .iter()
+        .map(|a| (a.name.clone(), a.joint.clone()))
+        .collect();
+    let mut ctrl = controller::build(task, &world.model.q_names, &world.model.v_names, &actuators)?;
+    let dt = world.dt;
+    let floating = world.model.bodies.iter().position(|b| b.joint == JointKind::Floating);
+    let npoints = world.points.len();
+    let mut sim = Simulator::new(world, q0, v0).map_err(|e| TaskError::Setup(e.to_string()))?;
+    let duration = opts.duration.unwrap_or(task.task.duration);
+    let n_steps = (duration / dt).round() as u64;
+    let control_every = ((1e-3 / dt).round() as u64).max(1);
+
+    let mut s = Summary {
+        task: task.task.name.clone(),
+        ending: Ending::Completed,
+        duration: 0.0,
+        steps: 0,
+        dt,
+        wall_time: 0.0,
+        real_time_factor: 0.0,
+        step_time_us: 0.0,
+        max_penetration: 0.0,
+        max_loop_closure_error: 0.0,
+        max_contact_slip: 0.0,
+        min_base_height: None,
+        max_base_tilt_deg: None,
+        final_base_position: None,
+        nonconverged_steps: 0,
+        newton_iterations_mean: 0.0,
+        newton_iterations_max: 0,
+        faults: Vec::new(),
+        run_dir: None,
+    };
+    let mut slip = vec![0.0f64; npoints];
+    let mut last_contact: Vec<Option<Vector3<f64>>> = vec![None; npoints];
+    let mut iters_total = 0usize;
+    let mut commanded = vec![0.0; actuators.len()];
+    let start = Instant::now();
+    for k in 0..n_steps {
+        if INTERRUPT.load(Ordering::Relaxed) {
+            s.ending = Ending::Interrupted;
+            s.faults.push(format!("interrupted at t = {:.3} s", sim.time()));
+            break;
+        }
+        if k % control_every == 0 {
+            let obs = sim.observe();
+            let u = ctrl.tick(&obs);
+            commanded.copy_from_slice(u);
+            sim.command(u);
+        }
+        sim.step();
+        let st = sim.last_stats();
+        iters_total += st.iterations;
+        s.newton_iterations_max = s.newton_iterations_max.max(st.iterations);
+        s.max_penetration = s.max_penetration.max(st.max_penetration);
+        s.max_loop_closure_error = s.max_loop_closure_error.max(st.max_rod_error);
+        // Slip: horizontal travel of each contact point while it carries a normal force.
+        let mut touching = vec![false; npoints];
+        for c in sim.contacts() {
+            if c.source < npoints && c.force.dot(&c.normal) > 1e-6 {
+                touching[c.source] = true;
+            }
+        }
+        sim.update_kinematics();
+        for (i, t) in touching.iter().enumerate() {
+            if *t {
+                let p = sim.world().points[i].point.position(sim.data());
+                if let Some(prev) = last_contact[i] {
+                    let d = p - prev;
+                    slip[i] += (d.x * d.x + d.y * d.y).sqrt();
+                }
+                last_contact[i] = Some(p);
+            } else {
+                last_contact[i] = None;
+            }
+        }
+        if let Some(b) = floating {
+            let iq = sim.world().model.bodies[b].q_idx;
+            let q = sim.q();
+            let z = q[iq + 6];
+            s.min_base_height = Some(s.min_base_height.map_or(z, |h: f64| h.min(z)));
+            let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                q[iq],
+                q[iq + 1],
+                q[iq + 2],
+                q[iq + 3],
+            ));
+            let up = rot * Vector3::z();
+            let tilt = up.z.clamp(-1.0, 1.0).acos().to_degrees();
+            s.max_base_tilt_deg = Some(s.max_base_tilt_deg.map_or(tilt, |x: f64| x.max(tilt)));
+            s.final_base_position = Some([q[iq + 4], q[iq + 5], z]);
+        }
+        observer.on_step(&sim, &commanded);
+        if !sim.q().iter().chain(sim.v().iter()).all(|x| x.is_finite()) {
+            s.ending = Ending::Fault;
+            s.faults.push(format!("non-finite state at t = {:.4} s", sim.time()));
+            break;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    s.steps = sim.steps();
+    s.duration = sim.time();
+    s.wall_time = wall;
+    s.real_time_factor = if wall > 0.0 { s.duration / wall } else { 0.0 };
+    s.step_time_us = if s.steps > 0 { wall / s.steps as f64 * 1e6 } else { 0.0 };
+    s.nonconverged_steps = sim.nonconverged_steps();
+    s.newton_iterations_mean = if s.steps > 0 { iters_total as f64 / s.steps as f64 } else { 0.0 };
+    s.max_contact_slip = slip.iter().copied().fold(0.0, f64::max);
+    Ok((s, sim))
+}
+
+/// Makes `out/<task>-<stamp>/` (a suffix `-2`, `-3`.. if it exists) and returns it.
+pub fn make_run_dir(out: &Path, task: &str) -> std::io::Result<PathBuf> {
+    std::fs::create_dir_all(out)?;
+    let stamp = utc_stamp();
+    let mut dir = out.join(format!("{task}-{stamp}"));
+    let mut n = 2;
+    while dir.exists() {
+        dir = out.join(format!("{task}-{stamp}-{n}"));
+        n += 1;
+    }
+    std::fs::create_dir_all(&dir)?;
+    Ok(dir)
+}
