@@ -66,20 +66,33 @@ pub(crate) fn solve_in_place(l: &[f64], n: usize, x: &mut [f64]) {
     }
 }
 
-/// Solve L·y = b in place (forward substitution only), with L from [`factor_in_place`].
-pub(crate) fn solve_lower_in_place(l: &[f64], n: usize, x: &mut [f64]) {
+/// Solve L·X = B in place for m right-hand sides stored row-major in `x` (n × m: row i holds
+/// the i-th entry of every right-hand side, so the inner loop runs over m contiguous values).
+pub(crate) fn solve_lower_rows_in_place(l: &[f64], n: usize, x: &mut [f64], m: usize) {
+    debug_assert!(l.len() >= n * n && x.len() >= n * m);
+    if m == 0 {
+        return;
+    }
     for j in 0..n {
-        let xj = x[j] / l[j + j * n];
-        x[j] = xj;
-        if xj != 0.0 {
-            for (xi, lij) in x[j + 1..n].iter_mut().zip(&l[j * n + j + 1..j * n + n]) {
-                *xi -= lij * xj;
+        let inv = 1.0 / l[j + j * n];
+        let (head, tail) = x.split_at_mut((j + 1) * m);
+        let xj = &mut head[j * m..];
+        for v in xj.iter_mut() {
+            *v *= inv;
+        }
+        for (i, xi) in tail.chunks_exact_mut(m).enumerate() {
+            let lij = l[j + 1 + i + j * n];
+            if lij != 0.0 {
+                for (a, b) in xi.iter_mut().zip(xj.iter()) {
+                    *a -= lij * b;
+                }
             }
         }
     }
 }
 
 #[cfg(test)]
+#[allow(non_snake_case)]
 mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector};
@@ -108,6 +121,17 @@ mod tests {
             let lower = DMatrix::from_fn(n, n, |i, j| if i >= j { l[(i, j)] } else { 0.0 });
             let rec = &lower * lower.transpose();
             assert!((rec - &a).norm() < 1e-12 * a.norm());
+            // L·Y = B for 3 right-hand sides at once, row-major
+            let B = DMatrix::from_fn(n, 3, |_, _| rng.random_range(-1.0..1.0));
+            let mut rows: Vec<f64> = (0..n)
+                .flat_map(|i| (0..3).map(move |r| (i, r)))
+                .map(|(i, r)| B[(i, r)])
+                .collect();
+            solve_lower_rows_in_place(l.as_slice(), n, &mut rows, 3);
+            for r in 0..3 {
+                let y = DVector::from_fn(n, |i, _| rows[i * 3 + r]);
+                assert!((&lower * &y - B.column(r)).norm() < 1e-10 * (1.0 + B.norm()));
+            }
         }
     }
 

@@ -12,6 +12,7 @@
 
 use nalgebra::{DMatrix, DVector, Dim, Matrix, RawStorage};
 
+use super::cholesky;
 use super::constraint::Constraint;
 use super::SapError;
 
@@ -50,6 +51,10 @@ pub struct SapProblem {
     A: DMatrix<f64>,
     v_star: DVector<f64>,
     v0: DVector<f64>,
+    /// Cholesky factor of A (column-major lower triangle), valid when `factored`.
+    A_factor: Vec<f64>,
+    factored: bool,
+    regularized: bool,
     pub(crate) entries: Vec<Entry>,
     pub(crate) cols: Vec<usize>,
     pub(crate) values: Vec<f64>,
@@ -71,6 +76,9 @@ impl SapProblem {
             A: DMatrix::identity(nv, nv),
             v_star: DVector::zeros(nv),
             v0: DVector::zeros(nv),
+            A_factor: Vec::new(),
+            factored: false,
+            regularized: false,
             entries: Vec::with_capacity(max_constraints),
             cols: Vec::with_capacity(max_constraints * nv),
             values: Vec::with_capacity(3 * max_constraints * nv),
@@ -104,8 +112,77 @@ impl SapProblem {
         self.A.copy_from(A);
         self.v_star.copy_from(v_star);
         self.v0.copy_from(v0);
+        self.factored = false;
+        self.regularized = false;
         self.clear_constraints();
         Ok(())
+    }
+
+    /// Start a new step from the non-constraint impulse instead of v*: v* = v⁰ + A⁻¹·`impulse`
+    /// with `impulse` = δt·k̃⁰ (nv) [N·s] (contact-sim.md §3.1). The problem factors A itself
+    /// and the solver reuses that factor for the exact Delassus estimate, so this is the cheaper
+    /// entry point when the caller has no factor of A of its own.
+    ///
+    /// If A is not numerically positive definite, a diagonal shift of 1e-12·max diag(A) (grown
+    /// ×100 until the factorisation succeeds) is added for v* only, and
+    /// [`SapProblem::dynamics_regularized`] reports it.
+    pub fn reset_with_impulse(
+        &mut self,
+        time_step: f64,
+        A: &DMatrix<f64>,
+        v0: &DVector<f64>,
+        impulse: &DVector<f64>,
+    ) -> Result<(), SapError> {
+        dims("generalized impulse", self.nv, impulse.len())?;
+        self.reset(time_step, A, v0, v0)?;
+        let nv = self.nv;
+        self.A_factor.resize(nv * nv, 0.0);
+        let max_diag = (0..nv)
+            .map(|i| A[(i, i)].abs())
+            .fold(f64::MIN_POSITIVE, f64::max);
+        let mut shift = 0.0;
+        for _ in 0..8 {
+            copy_lower(A, &mut self.A_factor);
+            for i in 0..nv {
+                self.A_factor[i + i * nv] += shift;
+            }
+            if cholesky::factor_in_place(&mut self.A_factor, nv).is_ok() {
+                self.factored = true;
+                break;
+            }
+            self.regularized = true;
+            shift = if shift == 0.0 {
+                1e-12 * max_diag
+            } else {
+                100.0 * shift
+            };
+        }
+        if self.factored {
+            // v* = v⁰ + A⁻¹·impulse
+            let mut dv = std::mem::take(&mut self.v_star);
+            dv.copy_from(impulse);
+            cholesky::solve_in_place(&self.A_factor, nv, dv.as_mut_slice());
+            dv += &self.v0;
+            self.v_star = dv;
+        } else {
+            // not even the shifted A factors (non-finite or grossly indefinite A): v* = v⁰
+            self.regularized = true;
+        }
+        Ok(())
+    }
+
+    /// True when [`SapProblem::reset_with_impulse`] had to shift A's diagonal to factor it.
+    pub fn dynamics_regularized(&self) -> bool {
+        self.regularized
+    }
+
+    /// The Cholesky factor of A from [`SapProblem::reset_with_impulse`], if any.
+    pub(crate) fn dynamics_factor(&self) -> Option<&[f64]> {
+        if self.factored {
+            Some(&self.A_factor)
+        } else {
+            None
+        }
     }
 
     /// Remove all constraints, keeping A, v*, v⁰ and the storage.
@@ -206,10 +283,22 @@ impl SapProblem {
 
     /// True when A, v*, v⁰ and every Jacobian entry are finite.
     pub(crate) fn is_finite(&self) -> bool {
-        self.A.iter().all(|x| x.is_finite())
-            && self.v_star.iter().all(|x| x.is_finite())
-            && self.v0.iter().all(|x| x.is_finite())
-            && self.values.iter().all(|x| x.is_finite())
+        // a finite sum proves every term finite (NaN and ±∞ propagate); only an overflowing
+        // sum needs the element-wise check
+        let all = |x: &[f64]| x.iter().sum::<f64>().is_finite() || x.iter().all(|a| a.is_finite());
+        all(self.A.as_slice())
+            && all(self.v_star.as_slice())
+            && all(self.v0.as_slice())
+            && all(&self.values)
+    }
+}
+
+/// Copy the lower triangle of the column-major `A` into the column-major buffer `L`.
+pub(crate) fn copy_lower(A: &DMatrix<f64>, L: &mut [f64]) {
+    let n = A.nrows();
+    let a = A.as_slice();
+    for j in 0..n {
+        L[j * n + j..(j + 1) * n].copy_from_slice(&a[j * n + j..(j + 1) * n]);
     }
 }
 

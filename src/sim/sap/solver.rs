@@ -20,14 +20,14 @@
 //! non-finite input returns a finite fallback velocity. All of these are reported in
 //! [`SapStats::status`].
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use super::cholesky;
 use super::cone::ConeLaw;
 use super::constraint::{Constraint, ConstraintMode, Law, LawEval};
 use super::holonomic::ScalarLaw;
 use super::hunt_crossley::HuntCrossleyLaw;
-use super::problem::{ConstraintId, Entry, SapProblem};
+use super::problem::{copy_lower, ConstraintId, Entry, SapProblem};
 use super::SapError;
 
 /// How the Delassus block Wᵢ ≈ JᵢA⁻¹Jᵢᵀ behind the regularisation is estimated
@@ -210,7 +210,8 @@ pub struct SapSolver {
     H: Vec<f64>,
     // 3 × nv scratch
     gj: Vec<f64>,
-    rows3: Vec<f64>,
+    /// L⁻¹·Jᵀ for the exact Delassus estimate, row-major nv × m
+    delassus_x: Vec<f64>,
     // m-sized
     vc: Vec<f64>,
     dvc: Vec<f64>,
@@ -245,7 +246,7 @@ impl SapSolver {
             scratch: Vec::new(),
             H: Vec::new(),
             gj: Vec::new(),
-            rows3: Vec::new(),
+            delassus_x: Vec::new(),
             vc: Vec::with_capacity(max_rows),
             dvc: Vec::with_capacity(max_rows),
             gamma: Vec::with_capacity(max_rows),
@@ -337,7 +338,6 @@ impl SapSolver {
         self.scratch = vec![0.0; nv];
         self.H = vec![0.0; nv * nv];
         self.gj = vec![0.0; 3 * nv];
-        self.rows3 = vec![0.0; 3 * nv];
     }
 
     fn resize_constraints(&mut self, problem: &SapProblem) {
@@ -369,37 +369,56 @@ impl SapSolver {
     fn prepare(&mut self, problem: &SapProblem) -> bool {
         let (nv, dt) = (self.nv, self.dt);
         let A = problem.dynamics_matrix();
-        let mut exact = self.params.delassus == DelassusEstimate::Exact;
+        let m = problem.num_rows();
         let mut a_spd = true;
+        let mut exact = self.params.delassus == DelassusEstimate::Exact;
         if exact {
-            copy_lower(A, &mut self.H);
-            if cholesky::factor_in_place(&mut self.H, nv).is_err() {
-                exact = false;
-                a_spd = false;
+            // X = L⁻¹·Jᵀ for all m rows at once (X row-major nv × m), with the problem's factor
+            // of A or a fresh one in the H buffer
+            let L: &[f64] = match problem.dynamics_factor() {
+                Some(L) => L,
+                None => {
+                    copy_lower(A, &mut self.H);
+                    if cholesky::factor_in_place(&mut self.H, nv).is_ok() {
+                        &self.H
+                    } else {
+                        a_spd = false;
+                        exact = false;
+                        &[]
+                    }
+                }
+            };
+            if exact {
+                self.delassus_x.clear();
+                self.delassus_x.resize(nv * m, 0.0);
+                let X = &mut self.delassus_x;
+                for e in &problem.entries {
+                    for r in 0..e.rows {
+                        for a in 0..e.ncols {
+                            let c = problem.cols[e.col_offset + a];
+                            X[c * m + e.row + r] = problem.values[e.value_offset + r * e.ncols + a];
+                        }
+                    }
+                }
+                cholesky::solve_lower_rows_in_place(L, nv, X, m);
             }
         }
         let v0 = problem.initial_velocity();
         for (i, e) in problem.entries.iter().enumerate() {
             let k = e.rows;
-            // W = J·A⁻¹·Jᵀ (exact: rows of L⁻¹Jᵀ; diagonal: weights 1/A_cc)
+            // Wᵢ = Jᵢ·A⁻¹·Jᵢᵀ = XᵢᵀXᵢ (exact) or Jᵢ·diag(A)⁻¹·Jᵢᵀ
             let mut W = nalgebra::Matrix3::<f64>::zeros();
             if exact {
-                for r in 0..k {
-                    let y = &mut self.rows3[r * nv..(r + 1) * nv];
-                    y.fill(0.0);
-                    for a in 0..e.ncols {
-                        y[problem.cols[e.col_offset + a]] =
-                            problem.values[e.value_offset + r * e.ncols + a];
+                for c in 0..nv {
+                    let x = &self.delassus_x[c * m + e.row..c * m + e.row + k];
+                    for r in 0..k {
+                        for s in 0..=r {
+                            W[(r, s)] += x[r] * x[s];
+                        }
                     }
-                    cholesky::solve_lower_in_place(&self.H, nv, y);
                 }
                 for r in 0..k {
-                    for s in 0..=r {
-                        let (yr, ys) = (
-                            &self.rows3[r * nv..(r + 1) * nv],
-                            &self.rows3[s * nv..(s + 1) * nv],
-                        );
-                        W[(r, s)] = yr.iter().zip(ys).map(|(a, b)| a * b).sum();
+                    for s in 0..r {
                         W[(s, r)] = W[(r, s)];
                     }
                 }
@@ -906,13 +925,4 @@ fn quad(G: &nalgebra::Matrix3<f64>, x: &[f64]) -> f64 {
         }
     }
     s
-}
-
-/// Copy the lower triangle of A into the column-major buffer `H`.
-fn copy_lower(A: &DMatrix<f64>, H: &mut [f64]) {
-    let n = A.nrows();
-    let a = A.as_slice();
-    for j in 0..n {
-        H[j * n + j..(j + 1) * n].copy_from_slice(&a[j * n + j..(j + 1) * n]);
-    }
 }
