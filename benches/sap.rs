@@ -12,6 +12,7 @@
 #![allow(non_snake_case)]
 
 use std::hint::black_box;
+use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ctl::sim::sap::{FrictionCone, Holonomic, SapParameters, SapProblem, SapSolver, SapStats};
@@ -74,7 +75,9 @@ fn assemble(problem: &mut SapProblem, s: &Scene, v0: &DVector<f64>, phi0: f64) {
     for J in &s.contacts {
         impulse -= J.row(2).transpose() * (80.0 * DT);
     }
-    problem.reset_with_impulse(DT, &s.A, v0, &impulse).expect("sizes");
+    problem
+        .reset_with_impulse(DT, &s.A, v0, &impulse)
+        .expect("sizes");
     for J in &s.contacts {
         problem
             .add_constraint(FrictionCone::new(phi0, 1.6e5, 5e-3, 0.8), J)
@@ -87,15 +90,27 @@ fn assemble(problem: &mut SapProblem, s: &Scene, v0: &DVector<f64>, phi0: f64) {
     }
 }
 
-fn report(case: &str, s: &SapStats) {
+/// Print the solve's counters and the fastest of 300 batches of 200 solves: on a shared,
+/// loaded machine the minimum is a steadier figure than criterion's mean.
+fn report(case: &str, solver: &mut SapSolver, problem: &SapProblem) {
+    let s: SapStats = solver.solve(problem);
+    let mut best = f64::INFINITY;
+    for _ in 0..300 {
+        let t = Instant::now();
+        for _ in 0..200 {
+            black_box(solver.solve(black_box(problem)));
+        }
+        best = best.min(t.elapsed().as_secs_f64() / 200.0);
+    }
     eprintln!(
         "sap/{case}: status {:?}, {} Newton iterations, {} factorizations, {} line-search trials, \
-         relative residual {:.1e}",
+         relative residual {:.1e}; fastest batch {:.2} µs per solve",
         s.status,
         s.iterations,
         s.factorizations,
         s.line_search_iterations,
-        s.residual / s.residual_scale.max(f64::MIN_POSITIVE)
+        s.residual / s.residual_scale.max(f64::MIN_POSITIVE),
+        best * 1e6
     );
 }
 
@@ -113,7 +128,7 @@ fn bench_sap(c: &mut Criterion) {
         v.copy_from(solver.velocity());
     }
     assemble(&mut problem, &s, &v, -5e-4);
-    report("standing", &solver.solve(&problem));
+    report("standing", &mut solver, &problem);
     c.bench_function("sap/standing", |b| {
         b.iter(|| black_box(solver.solve(black_box(&problem))))
     });
@@ -138,7 +153,7 @@ fn bench_sap(c: &mut Criterion) {
         .solve(&target, 1e-12)
         .expect("full rank");
     assemble(&mut problem, &s, &v_touch, 0.0);
-    report("touchdown", &solver.solve(&problem));
+    report("touchdown", &mut solver, &problem);
     c.bench_function("sap/touchdown", |b| {
         b.iter(|| black_box(solver.solve(black_box(&problem))))
     });

@@ -78,9 +78,9 @@
 
 #![allow(non_snake_case)]
 
-mod cholesky;
 mod cone;
 mod constraint;
+mod dense;
 mod holonomic;
 mod hunt_crossley;
 mod problem;

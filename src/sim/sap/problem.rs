@@ -12,8 +12,8 @@
 
 use nalgebra::{DMatrix, DVector, Dim, Matrix, RawStorage};
 
-use super::cholesky;
 use super::constraint::Constraint;
+use super::dense;
 use super::SapError;
 
 /// Index of a constraint in its [`SapProblem`], in the order of `add_constraint` calls.
@@ -146,7 +146,7 @@ impl SapProblem {
             for i in 0..nv {
                 self.A_factor[i + i * nv] += shift;
             }
-            if cholesky::factor_in_place(&mut self.A_factor, nv).is_ok() {
+            if dense::factor_in_place(&mut self.A_factor, nv).is_ok() {
                 self.factored = true;
                 break;
             }
@@ -161,7 +161,7 @@ impl SapProblem {
             // v* = v⁰ + A⁻¹·impulse
             let mut dv = std::mem::take(&mut self.v_star);
             dv.copy_from(impulse);
-            cholesky::solve_in_place(&self.A_factor, nv, dv.as_mut_slice());
+            dense::solve_in_place(&self.A_factor, nv, dv.as_mut_slice());
             dv += &self.v0;
             self.v_star = dv;
         } else {
@@ -283,9 +283,7 @@ impl SapProblem {
 
     /// True when A, v*, v⁰ and every Jacobian entry are finite.
     pub(crate) fn is_finite(&self) -> bool {
-        // a finite sum proves every term finite (NaN and ±∞ propagate); only an overflowing
-        // sum needs the element-wise check
-        let all = |x: &[f64]| x.iter().sum::<f64>().is_finite() || x.iter().all(|a| a.is_finite());
+        let all = dense::all_finite;
         all(self.A.as_slice())
             && all(self.v_star.as_slice())
             && all(self.v0.as_slice())

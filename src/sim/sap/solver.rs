@@ -22,9 +22,9 @@
 
 use nalgebra::DVector;
 
-use super::cholesky;
 use super::cone::ConeLaw;
 use super::constraint::{Constraint, ConstraintMode, Law, LawEval};
+use super::dense;
 use super::holonomic::ScalarLaw;
 use super::hunt_crossley::HuntCrossleyLaw;
 use super::problem::{copy_lower, ConstraintId, Entry, SapProblem};
@@ -208,6 +208,8 @@ pub struct SapSolver {
     inv_sqrt_diag: DVector<f64>,
     scratch: Vec<f64>,
     H: Vec<f64>,
+    /// A made fully symmetric from its lower triangle, column-major
+    A_sym: Vec<f64>,
     // 3 × nv scratch
     gj: Vec<f64>,
     /// L⁻¹·Jᵀ for the exact Delassus estimate, row-major nv × m
@@ -245,6 +247,7 @@ impl SapSolver {
             inv_sqrt_diag: DVector::zeros(0),
             scratch: Vec::new(),
             H: Vec::new(),
+            A_sym: Vec::new(),
             gj: Vec::new(),
             delassus_x: Vec::new(),
             vc: Vec::with_capacity(max_rows),
@@ -337,6 +340,7 @@ impl SapSolver {
         }
         self.scratch = vec![0.0; nv];
         self.H = vec![0.0; nv * nv];
+        self.A_sym = vec![0.0; nv * nv];
         self.gj = vec![0.0; 3 * nv];
     }
 
@@ -379,7 +383,7 @@ impl SapSolver {
                 Some(L) => L,
                 None => {
                     copy_lower(A, &mut self.H);
-                    if cholesky::factor_in_place(&mut self.H, nv).is_ok() {
+                    if dense::factor_in_place(&mut self.H, nv).is_ok() {
                         &self.H
                     } else {
                         a_spd = false;
@@ -400,7 +404,7 @@ impl SapSolver {
                         }
                     }
                 }
-                cholesky::solve_lower_rows_in_place(L, nv, X, m);
+                dense::solve_lower_rows_in_place(L, nv, X, m);
             }
         }
         let v0 = problem.initial_velocity();
@@ -525,7 +529,13 @@ impl SapSolver {
         for i in 0..nv {
             self.inv_sqrt_diag[i] = 1.0 / A[(i, i)].max(f64::MIN_POSITIVE).sqrt();
         }
-        self.Av_star.sygemv(1.0, A, v_star, 0.0);
+        symmetric_from_lower(A, &mut self.A_sym);
+        dense::symv(
+            &self.A_sym,
+            nv,
+            v_star.as_slice(),
+            self.Av_star.as_mut_slice(),
+        );
         stats.dynamics_matrix_not_spd = !self.prepare(problem);
 
         // warm start: the lower-cost of v* and v⁰ (§3.8), or the caller's guess
@@ -634,10 +644,14 @@ impl SapSolver {
 
     /// Evaluate at the current v: r = v − v*, A·r, every law, γ, Jᵀγ; returns ℓ(v).
     fn evaluate(&mut self, problem: &SapProblem) -> f64 {
-        let A = problem.dynamics_matrix();
         self.r.copy_from(&self.v);
         self.r -= problem.free_motion_velocity();
-        self.Ar.sygemv(1.0, A, &self.r, 0.0);
+        dense::symv(
+            &self.A_sym,
+            self.nv,
+            self.r.as_slice(),
+            self.Ar.as_mut_slice(),
+        );
         self.momentum_cost = 0.5 * self.r.dot(&self.Ar);
         let mut cost = self.momentum_cost;
         self.jt_gamma.fill(0.0);
@@ -688,7 +702,7 @@ impl SapSolver {
                 }
             }
             stats.factorizations += 1;
-            if cholesky::factor_in_place(&mut self.H, nv).is_ok() {
+            if dense::factor_in_place(&mut self.H, nv).is_ok() {
                 return true;
             }
             stats.hessian_shifts += 1;
@@ -705,7 +719,7 @@ impl SapSolver {
     fn newton_direction(&mut self) -> f64 {
         self.dv.copy_from(&self.grad);
         self.dv.neg_mut();
-        cholesky::solve_in_place(&self.H, self.nv, self.dv.as_mut_slice());
+        dense::solve_in_place(&self.H, self.nv, self.dv.as_mut_slice());
         let d0 = self.grad.dot(&self.dv);
         if d0.is_finite() {
             d0
@@ -725,9 +739,13 @@ impl SapSolver {
     /// Exact line search: the root of ℓ′(α) on (0, α_max] by Newton's method safeguarded with
     /// bisection (contact-sim.md §3.6). `d0` = ℓ′(0) < 0. Returns α and the trial count.
     fn line_search(&mut self, problem: &SapProblem, d0: f64) -> (f64, usize) {
-        let A = problem.dynamics_matrix();
         // p = A·Δv, Δvc = J·Δv; ℓ_A(α) = ℓ_A(0) + α·a₁ + ½α²·a₂
-        self.p.sygemv(1.0, A, &self.dv, 0.0);
+        dense::symv(
+            &self.A_sym,
+            self.nv,
+            self.dv.as_slice(),
+            self.p.as_mut_slice(),
+        );
         let a2 = self.dv.dot(&self.p);
         let a1 = self.p.dot(&self.r);
         for e in &problem.entries {
@@ -859,7 +877,7 @@ fn jacobian_times(problem: &SapProblem, e: &Entry, x: &[f64], vc: &mut [f64]) {
     let cols = &problem.cols[e.col_offset..e.col_offset + e.ncols];
     for (r, out) in vc.iter_mut().enumerate().take(e.rows) {
         let row = &problem.values[e.value_offset + r * e.ncols..e.value_offset + (r + 1) * e.ncols];
-        *out = row.iter().zip(cols).map(|(j, &c)| j * x[c]).sum();
+        *out = gather_dot(row, cols, x);
     }
 }
 
@@ -868,7 +886,37 @@ fn jacobian_times(problem: &SapProblem, e: &Entry, x: &[f64], vc: &mut [f64]) {
 fn row_dot(problem: &SapProblem, e: &Entry, r: usize, x: &[f64]) -> f64 {
     let cols = &problem.cols[e.col_offset..e.col_offset + e.ncols];
     let row = &problem.values[e.value_offset + r * e.ncols..e.value_offset + (r + 1) * e.ncols];
-    row.iter().zip(cols).map(|(j, &c)| j * x[c]).sum()
+    gather_dot(row, cols, x)
+}
+
+/// Σₐ row[a]·x[cols[a]] with four accumulators.
+#[inline]
+fn gather_dot(row: &[f64], cols: &[usize], x: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (rc, cc) = (row.chunks_exact(4), cols.chunks_exact(4));
+    let (rr, cr) = (rc.remainder(), cc.remainder());
+    for (r, c) in rc.zip(cc) {
+        for l in 0..4 {
+            acc[l] += r[l] * x[c[l]];
+        }
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (r, &c) in rr.iter().zip(cr) {
+        s += r * x[c];
+    }
+    s
+}
+
+/// Fill the full symmetric column-major `S` from the lower triangle of A.
+fn symmetric_from_lower(A: &nalgebra::DMatrix<f64>, S: &mut [f64]) {
+    let n = A.nrows();
+    let a = A.as_slice();
+    for j in 0..n {
+        for i in j..n {
+            S[i + j * n] = a[i + j * n];
+            S[j + i * n] = a[i + j * n];
+        }
+    }
 }
 
 /// out += Jᵢᵀ·γᵢ.
@@ -898,19 +946,42 @@ fn add_jtgj(
     gj: &mut [f64],
 ) {
     let (k, n) = (e.rows, e.ncols);
+    if n == 0 {
+        return;
+    }
     let J = &problem.values[e.value_offset..e.value_offset + k * n];
     let cols = &problem.cols[e.col_offset..e.col_offset + n];
     // GJ (k × n, row-major)
     for r in 0..k {
         for a in 0..n {
-            gj[r * n + a] = (0..k).map(|q| G[(r, q)] * J[q * n + a]).sum();
+            let mut s = 0.0;
+            for q in 0..k {
+                s += G[(r, q)] * J[q * n + a];
+            }
+            gj[r * n + a] = s;
         }
     }
-    // columns are sorted, so cols[b] ≥ cols[a] for b ≥ a: the lower triangle
+    // H[cols[b], cols[a]] += Σᵣ J[r][b]·GJ[r][a] for b ≥ a; the columns are sorted, so this is
+    // the lower triangle. A contiguous column set (a foot: base and leg) takes slice axpys.
+    let contiguous = cols[n - 1] - cols[0] == n - 1;
     for a in 0..n {
-        let col = &mut H[cols[a] * nv..(cols[a] + 1) * nv];
-        for b in a..n {
-            col[cols[b]] += (0..k).map(|r| J[r * n + b] * gj[r * n + a]).sum::<f64>();
+        let ca = cols[a];
+        let col = &mut H[ca * nv..(ca + 1) * nv];
+        for r in 0..k {
+            let s = gj[r * n + a];
+            if s == 0.0 {
+                continue;
+            }
+            let row = &J[r * n + a..(r + 1) * n];
+            if contiguous {
+                for (h, j) in col[ca..ca + (n - a)].iter_mut().zip(row) {
+                    *h += s * j;
+                }
+            } else {
+                for (&cb, j) in cols[a..].iter().zip(row) {
+                    col[cb] += s * j;
+                }
+            }
         }
     }
 }
