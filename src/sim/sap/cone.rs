@@ -38,19 +38,19 @@ use super::SapError;
 /// Parameters of a SAP friction-cone contact for one step (contact-sim.md §3.3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FrictionCone {
-    /// Signed distance φ⁰ at the start of the step [m]; negative when the bodies overlap.
+    /// Signed distance φ⁰ at the start of the step \[m\]; negative when the bodies overlap.
     pub signed_distance: f64,
     /// Normal stiffness k [N/m], > 0. `f64::INFINITY` selects the near-rigid floor alone.
     pub stiffness: f64,
-    /// Dissipation (relaxation) time τ_d [s], ≥ 0; damping c = τ_d·k. Critical damping of a
+    /// Dissipation (relaxation) time τ_d \[s\], ≥ 0; damping c = τ_d·k. Critical damping of a
     /// mass m is τ_d = 2(m/k)^½ (contact-sim.md §3.10).
     pub dissipation_time: f64,
     /// Coulomb friction coefficient μ ≥ 0.
     pub friction: f64,
     /// Near-rigid parameter β > 0 [-]: the contact's period is never shorter than β·δt.
-    /// Default 1 ([SAP]).
+    /// Default 1 (SAP paper).
     pub beta: f64,
-    /// Friction regularisation σ > 0 [-]: R_t = σ·w. Default 1e-3 ([SAP]).
+    /// Friction regularisation σ > 0 [-]: R_t = σ·w. Default 1e-3 (SAP paper).
     pub sigma: f64,
 }
 

@@ -30,7 +30,7 @@ pub struct Holonomic {
     pub value: f64,
     /// Stiffness k [N/m or N·m/rad], > 0; `f64::INFINITY` selects the near-rigid floor alone.
     pub stiffness: f64,
-    /// Dissipation time τ = c/k [s], ≥ 0 (rod: 2e3/1e6 = 2 ms).
+    /// Dissipation time τ = c/k \[s\], ≥ 0 (rod: 2e3/1e6 = 2 ms).
     pub dissipation_time: f64,
     /// Near-rigid parameter β > 0 [-]. Default 0.1 (Drake).
     pub beta: f64,
@@ -72,7 +72,7 @@ pub struct Limit {
     pub distance: f64,
     /// Stiffness k, > 0; `f64::INFINITY` allowed. Drake uses 1e12 (near-rigid).
     pub stiffness: f64,
-    /// Dissipation time τ [s], ≥ 0. Drake uses τ = δt.
+    /// Dissipation time τ \[s\], ≥ 0. Drake uses τ = δt.
     pub dissipation_time: f64,
     /// Near-rigid parameter β > 0 [-]. Default 0.1.
     pub beta: f64,

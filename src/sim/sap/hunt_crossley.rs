@@ -31,7 +31,7 @@ use super::SapError;
 /// Parameters of a lagged Hunt–Crossley contact for one step (contact-sim.md §3.4.2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HuntCrossley {
-    /// Signed distance φ⁰ at the start of the step [m]; negative when the bodies overlap.
+    /// Signed distance φ⁰ at the start of the step \[m\]; negative when the bodies overlap.
     pub signed_distance: f64,
     /// Normal stiffness k [N/m], finite and > 0.
     pub stiffness: f64,

@@ -10,17 +10,30 @@
 //!
 //! # The step
 //!
-//! The simulator supplies, per step of length δt:
-//! - A = M(q⁰) + δt·D + δt²·K_s (nv × nv, symmetric positive definite) and the free-motion
-//!   velocity v* = v⁰ + δt·A⁻¹k̃⁰ (§3.1), plus the start-of-step velocity v⁰;
-//! - one entry per constraint: its kind and parameters ([`FrictionCone`], [`HuntCrossley`],
-//!   [`Holonomic`], [`Limit`]) and its Jacobian rows Jᵢ (kᵢ × nv, evaluated at q⁰), expressed in
-//!   the constraint's local frame (§3.2).
+//! The simulator supplies, per step of length δt (all at q⁰, the start of the step):
+//! - A = M(q⁰) + δt·D + δt²·K_s (nv × nv, symmetric positive definite; reflected rotor inertias
+//!   on the diagonal of M) and either the free-motion velocity v* = v⁰ + δt·A⁻¹k̃⁰
+//!   ([`SapProblem::reset`]) or the non-constraint impulse δt·k̃⁰, from which the problem forms v*
+//!   with its own factor of A ([`SapProblem::reset_with_impulse`], the cheaper path: the solver
+//!   reuses that factor), plus the start-of-step velocity v⁰ (§3.1);
+//! - one entry per constraint ([`SapProblem::add_constraint`]): its kind and parameters
+//!   ([`FrictionCone`], [`HuntCrossley`], [`Holonomic`], [`Limit`], with φ⁰ or g⁰) and its
+//!   Jacobian rows Jᵢ (kᵢ × nv, any nalgebra matrix), expressed in the constraint's local frame
+//!   (§3.2). Exact zeros are dropped, so a foot Jacobian costs only its base and leg columns.
 //!
-//! The solver returns v = v_{n+1} minimising
-//! ℓ(v) = ½‖v − v*‖²_A + Σᵢ ℓᵢ(Jᵢv) (§3.5), the impulses γᵢ (local frame) with
-//! A(v − v*) = Σᵢ Jᵢᵀγᵢ, the forces γᵢ/δt and [`SapStats`] (status, iterations, residual).
-//! The simulator then integrates q (§3.9) and maps contact forces to the world with its R_WC.
+//! [`SapSolver::solve`] returns [`SapStats`] (status, converged flag, iterations,
+//! factorisations, residual, cost) and leaves in the solver:
+//! - [`SapSolver::velocity`]: v = v_{n+1} (nv), the minimiser of
+//!   ℓ(v) = ½‖v − v*‖²_A + Σᵢ ℓᵢ(Jᵢv) (§3.5), so that A(v − v*) = Σᵢ Jᵢᵀγᵢ;
+//! - [`SapSolver::impulse`] / [`SapSolver::force`]: γᵢ \[N·s\] and γᵢ/δt \[N\] of one
+//!   constraint in its local frame and row order ([`SapSolver::impulses`]: all, stacked);
+//! - [`SapSolver::generalized_impulse`]: Jᵀγ (nv);
+//! - [`SapSolver::info`]: the constraint's region ([`ConstraintMode`]), Delassus scalar, and
+//!   whether the near-rigid floor set its stiffness.
+//!
+//! The simulator then integrates q (§3.9) and maps contact forces to the world with its R_WC
+//! (f_B = R_WC·γ/δt on body B, −f_B on A). One [`SapProblem`] and one [`SapSolver`] are kept per
+//! simulation and refilled every step.
 //!
 //! ```
 //! use ctl::sim::sap::{FrictionCone, SapParameters, SapProblem, SapSolver};
@@ -47,7 +60,9 @@
 //!
 //! Contact rows are `[t₁, t₂, n]` (3 rows) or `[t, n]` (2 rows, planar models): tangents first,
 //! the normal *last*, with n̂ pointing from body A into body B so that vₙ > 0 separates and
-//! γₙ ≥ 0 pushes B away from A. Holonomic and limit constraints have one row, g ≥ 0 allowed.
+//! γₙ ≥ 0 pushes B away from A. Holonomic (g = 0) and limit (g ≥ 0, γ ≥ 0) constraints have
+//! one row; γ > 0 pushes g up. The lagged Hunt–Crossley normal velocity at the start of the
+//! step is taken as (Jᵢv⁰)ₙ, so v⁰ must be the true start-of-step velocity.
 //!
 //! # Preconditions
 //!
@@ -73,8 +88,15 @@
 //!   before touch-down when τ_d > 0, softening by the near-rigid floor (see `cone.rs`).
 //! - Lagged Hunt–Crossley: friction lags the normal impulse by one step (none on the first
 //!   contact step), viscous stiction below v_s (see `hunt_crossley.rs`).
-//! - Regularisation uses a Delassus estimate frozen for the step ([`DelassusEstimate`]).
+//! - Regularisation uses a Delassus estimate frozen for the step ([`DelassusEstimate`]; the
+//!   default is the exact block JᵢA⁻¹Jᵢᵀ as in Drake's `SapModel`, reduced to ‖Wᵢ‖_F/kᵢ, which
+//!   is 1/(√3·m) for a point mass, not 1/m).
 //! - Linearly implicit in q: every Jacobian and φ⁰, g⁰ are taken at q⁰ (first order in δt).
+//!   A constraint on a curved path keeps an O(δt²) position error per step even when
+//!   near-rigid: δt²·v²/(2L) for a pendulum of length L swinging at v (1e-5 m at 4.4 m/s).
+//!
+//! [SAP]: https://arxiv.org/abs/2110.10107
+//! [ICF]: https://arxiv.org/abs/2312.03908
 
 #![allow(non_snake_case)]
 

@@ -246,7 +246,7 @@ impl SapProblem {
         self.nv
     }
 
-    /// Time step δt [s].
+    /// Time step δt \[s\].
     pub fn time_step(&self) -> f64 {
         self.time_step
     }

@@ -49,7 +49,7 @@ pub struct SapParameters {
     pub abs_tolerance: f64,
     /// ε_r of the optimality test [-]. Default 1e-6.
     pub rel_tolerance: f64,
-    /// ε_c,a of the cost-stall test [J]. Default 1e-30.
+    /// ε_c,a of the cost-stall test \[J\]. Default 1e-30.
     pub cost_abs_tolerance: f64,
     /// ε_c,r of the cost-stall test [-]. Default 1e-15.
     pub cost_rel_tolerance: f64,
@@ -160,7 +160,7 @@ pub struct SapStats {
     pub residual: f64,
     /// max(‖D·A·v‖, ‖D·Jᵀγ‖) at the returned v [√J]; residual/scale is the relative residual.
     pub residual_scale: f64,
-    /// ℓ(v) at the returned v [J].
+    /// ℓ(v) at the returned v \[J\].
     pub cost: f64,
     /// Start point used.
     pub warm_start: WarmStart,
@@ -300,7 +300,7 @@ impl SapSolver {
             .map_or(&[], |&(row, k)| &self.gamma[row..row + k])
     }
 
-    /// Force γᵢ/δt of one constraint (mean force over the step) in its local frame [N]; empty
+    /// Force γᵢ/δt of one constraint (mean force over the step) in its local frame \[N\]; empty
     /// for an unknown id.
     pub fn force(&self, id: ConstraintId) -> &[f64] {
         self.layout

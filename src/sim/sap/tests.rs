@@ -989,3 +989,34 @@ fn planar_contact_rows_reproduce_the_spatial_slope() {
     let (a2, a3) = ((vs[999] - vs[99]) / 0.9, (vs3[999] - vs3[99]) / 0.9);
     assert!((a2 - a3).abs() < 1e-4 * a3, "{a2} vs {a3}");
 }
+
+#[test]
+fn reset_with_impulse_matches_reset_with_v_star() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let nv = 9;
+    let A = random_spd(nv, 1e3, &mut rng);
+    let v0 = DVector::from_fn(nv, |_, _| rng.random_range(-1.0..1.0));
+    let impulse = DVector::from_fn(nv, |_, _| rng.random_range(-0.1..0.1));
+    let v_star = &v0 + A.clone().cholesky().expect("SPD").solve(&impulse);
+    let J = DMatrix::from_fn(3, nv, |_, _| rng.random_range(-1.0..1.0));
+    let (mut p1, mut p2) = (SapProblem::new(nv), SapProblem::new(nv));
+    p1.reset(DT, &A, &v_star, &v0).expect("sizes");
+    p2.reset_with_impulse(DT, &A, &v0, &impulse).expect("sizes");
+    assert!((p1.free_motion_velocity() - p2.free_motion_velocity()).norm() < 1e-12);
+    assert!(!p2.dynamics_regularized());
+    for p in [&mut p1, &mut p2] {
+        p.add_constraint(FrictionCone::new(-1e-3, 1e5, 1e-3, 0.5), &J)
+            .expect("valid");
+    }
+    let (mut s1, mut s2) = (new_solver(nv), new_solver(nv));
+    assert!(s1.solve(&p1).converged && s2.solve(&p2).converged);
+    assert!((s1.velocity() - s2.velocity()).norm() < 1e-10);
+
+    // a singular A is shifted for v*, and reported
+    let A0 = DMatrix::from_diagonal(&DVector::from_fn(nv, |i, _| if i == 0 { 0.0 } else { 1.0 }));
+    p2.reset_with_impulse(DT, &A0, &v0, &impulse)
+        .expect("sizes");
+    assert!(p2.dynamics_regularized());
+    assert!(p2.free_motion_velocity().iter().all(|x| x.is_finite()));
+}
