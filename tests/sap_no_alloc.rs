@@ -69,7 +69,7 @@ fn steady_state_steps_do_not_allocate() {
             contact[(2, i)] = 1.0 / (1.0 + i as f64);
             rod[i] = if i >= 4 { 1.0 } else { 0.0 };
         }
-        if n % 2 == 0 {
+        if n.is_multiple_of(2) {
             problem
                 .reset_with_impulse(dt, &A, &v, &impulse)
                 .expect("sizes");
