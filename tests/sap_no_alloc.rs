@@ -2,6 +2,8 @@
 //! (contact-sim.md §4). Checked with a counting global allocator, per thread, in its own test
 //! binary.
 
+#![allow(non_snake_case)]
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
