@@ -106,16 +106,18 @@ mod dense;
 mod holonomic;
 mod hunt_crossley;
 mod problem;
+mod settings;
 mod solver;
+mod stats;
 
 #[cfg(test)]
 mod tests;
 
 pub use constraint::{Constraint, ConstraintMode, FrictionCone, Holonomic, HuntCrossley, Limit};
 pub use problem::{ConstraintId, SapProblem};
-pub use solver::{
-    ConstraintInfo, DelassusEstimate, SapParameters, SapSolver, SapStats, SapStatus, WarmStart,
-};
+pub use settings::{DelassusEstimate, SapParameters};
+pub use solver::SapSolver;
+pub use stats::{ConstraintInfo, SapStats, SapStatus, WarmStart};
 
 /// Bad input to the SAP step: wrong sizes or a parameter out of range. Numerical trouble is
 /// never an error (see [`SapStatus`]).
