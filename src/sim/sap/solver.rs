@@ -20,174 +20,17 @@
 //! non-finite input returns a finite fallback velocity. All of these are reported in
 //! [`SapStats::status`].
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
-use super::cholesky;
 use super::cone::ConeLaw;
 use super::constraint::{Constraint, ConstraintMode, Law, LawEval};
+use super::dense;
 use super::holonomic::ScalarLaw;
 use super::hunt_crossley::HuntCrossleyLaw;
-use super::problem::{ConstraintId, Entry, SapProblem};
+use super::problem::{copy_lower, ConstraintId, Entry, SapProblem};
+use super::settings::{DelassusEstimate, SapParameters};
+use super::stats::{ConstraintInfo, SapStats, SapStatus, WarmStart};
 use super::SapError;
-
-/// How the Delassus block Wᵢ ≈ JᵢA⁻¹Jᵢᵀ behind the regularisation is estimated
-/// (contact-sim.md §3.3); the scalar used is wᵢ = ‖Wᵢ‖_F / kᵢ.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum DelassusEstimate {
-    /// Wᵢ = JᵢA⁻¹Jᵢᵀ with a Cholesky factor of A (what Drake's `SapModel` does, per tree).
-    Exact,
-    /// Wᵢ = Jᵢ·diag(A)⁻¹·Jᵢᵀ (cheaper; exact for a point mass).
-    Diagonal,
-}
-
-/// Solver settings, with Drake's `SapSolverParameters` defaults (contact-sim.md §3.6–§3.7).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SapParameters {
-    /// Newton iteration limit. Default 50.
-    pub max_iterations: usize,
-    /// ε_a of the optimality test [√J]. Default 1e-14.
-    pub abs_tolerance: f64,
-    /// ε_r of the optimality test [-]. Default 1e-6.
-    pub rel_tolerance: f64,
-    /// ε_c,a of the cost-stall test [J]. Default 1e-30.
-    pub cost_abs_tolerance: f64,
-    /// ε_c,r of the cost-stall test [-]. Default 1e-15.
-    pub cost_rel_tolerance: f64,
-    /// Largest line-search step α_max [-]. Default 1.5.
-    pub line_search_alpha_max: f64,
-    /// Line search stops at |ℓ′(α)| ≤ tol·|ℓ′(0)| [-]. Default 1e-8.
-    pub line_search_tolerance: f64,
-    /// Line-search iteration limit per Newton step. Default 40.
-    pub line_search_max_iterations: usize,
-    /// Delassus estimate for the regularisation. Default [`DelassusEstimate::Exact`].
-    pub delassus: DelassusEstimate,
-    /// Soft-norm tolerance ε of the friction cone [N·s]. Default 1e-7.
-    pub soft_norm_tolerance: f64,
-}
-
-impl Default for SapParameters {
-    fn default() -> Self {
-        Self {
-            max_iterations: 50,
-            abs_tolerance: 1e-14,
-            rel_tolerance: 1e-6,
-            cost_abs_tolerance: 1e-30,
-            cost_rel_tolerance: 1e-15,
-            line_search_alpha_max: 1.5,
-            line_search_tolerance: 1e-8,
-            line_search_max_iterations: 40,
-            delassus: DelassusEstimate::Exact,
-            soft_norm_tolerance: 1e-7,
-        }
-    }
-}
-
-impl SapParameters {
-    /// Check every setting's range.
-    pub fn validate(&self) -> Result<(), SapError> {
-        let pos = |name, v: f64| {
-            if v >= 0.0 && v.is_finite() {
-                Ok(())
-            } else {
-                Err(SapError::InvalidParameter { name, value: v })
-            }
-        };
-        pos("abs_tolerance", self.abs_tolerance)?;
-        pos("rel_tolerance", self.rel_tolerance)?;
-        pos("cost_abs_tolerance", self.cost_abs_tolerance)?;
-        pos("cost_rel_tolerance", self.cost_rel_tolerance)?;
-        pos("line_search_tolerance", self.line_search_tolerance)?;
-        pos("soft_norm_tolerance", self.soft_norm_tolerance)?;
-        if !(self.line_search_alpha_max >= 1.0 && self.line_search_alpha_max.is_finite()) {
-            return Err(SapError::InvalidParameter {
-                name: "line_search_alpha_max",
-                value: self.line_search_alpha_max,
-            });
-        }
-        Ok(())
-    }
-}
-
-/// How a solve ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum SapStatus {
-    /// The optimality test of contact-sim.md §3.7 passed.
-    Converged,
-    /// The cost stopped decreasing within round-off (Drake counts this as converged).
-    CostStalled,
-    /// The iteration limit was reached; the last iterate (the lowest cost so far) is returned.
-    MaxIterations,
-    /// Round-off prevented further progress (no descent direction or a non-finite trial); the
-    /// last finite iterate is returned.
-    NumericalFailure,
-    /// A, v*, v⁰ or a Jacobian contained NaN or ±∞: v = v* (or v⁰, or 0, the first that is
-    /// finite) and γ = 0.
-    NonFiniteInput,
-}
-
-/// Which start point the Newton iteration used (contact-sim.md §3.8).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum WarmStart {
-    /// v⁰, the start-of-step velocity (the previous step's solution).
-    InitialVelocity,
-    /// v*, the free-motion velocity.
-    FreeMotion,
-    /// The caller's guess ([`SapSolver::solve_with_guess`]).
-    Guess,
-}
-
-/// Outcome and counters of one solve.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SapStats {
-    /// How the solve ended.
-    pub status: SapStatus,
-    /// `status` is `Converged` or `CostStalled`.
-    pub converged: bool,
-    /// Newton steps taken (0 when the start point already passed the optimality test).
-    pub iterations: usize,
-    /// Line-search trials, summed over the Newton steps.
-    pub line_search_iterations: usize,
-    /// Cholesky factorisations of H.
-    pub factorizations: usize,
-    /// Factorisations that needed a diagonal shift of H (round-off or A not SPD).
-    pub hessian_shifts: usize,
-    /// Newton steps replaced by a scaled gradient step.
-    pub gradient_steps: usize,
-    /// The Cholesky factorisation of A failed (A not SPD), so the Delassus estimate fell back
-    /// to the diagonal one.
-    pub dynamics_matrix_not_spd: bool,
-    /// ‖D·∇ℓ‖ at the returned v [√J].
-    pub residual: f64,
-    /// max(‖D·A·v‖, ‖D·Jᵀγ‖) at the returned v [√J]; residual/scale is the relative residual.
-    pub residual_scale: f64,
-    /// ℓ(v) at the returned v [J].
-    pub cost: f64,
-    /// Start point used.
-    pub warm_start: WarmStart,
-}
-
-/// Per-constraint result: region, and the regularisation it was given.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ConstraintInfo {
-    /// Region of the impulse law at the returned v.
-    pub mode: ConstraintMode,
-    /// Delassus scalar w = ‖W‖_F/k [s/kg, or 1/(kg·m²) for angular rows].
-    pub delassus: f64,
-    /// The near-rigid floor β²w/(4π²) set R (always false for Hunt–Crossley).
-    pub near_rigid: bool,
-    /// Stiffness the law realises, 1/(R·δt·(δt+τ)); equals k unless `near_rigid`
-    /// (contact-sim.md §3.3) [N/m or N·m/rad].
-    pub effective_stiffness: f64,
-}
-
-impl ConstraintInfo {
-    const IGNORED: Self = Self {
-        mode: ConstraintMode::Ignored,
-        delassus: 0.0,
-        near_rigid: false,
-        effective_stiffness: 0.0,
-    };
-}
 
 /// The SAP solver with its workspace; reuse one per simulation (contact-sim.md §4: allocate
 /// nothing per step). Results of the last solve are read with the accessors.
@@ -208,9 +51,12 @@ pub struct SapSolver {
     inv_sqrt_diag: DVector<f64>,
     scratch: Vec<f64>,
     H: Vec<f64>,
+    /// A made fully symmetric from its lower triangle, column-major
+    A_sym: Vec<f64>,
     // 3 × nv scratch
     gj: Vec<f64>,
-    rows3: Vec<f64>,
+    /// L⁻¹·Jᵀ for the exact Delassus estimate, row-major nv × m
+    delassus_x: Vec<f64>,
     // m-sized
     vc: Vec<f64>,
     dvc: Vec<f64>,
@@ -244,8 +90,9 @@ impl SapSolver {
             inv_sqrt_diag: DVector::zeros(0),
             scratch: Vec::new(),
             H: Vec::new(),
+            A_sym: Vec::new(),
             gj: Vec::new(),
-            rows3: Vec::new(),
+            delassus_x: Vec::new(),
             vc: Vec::with_capacity(max_rows),
             dvc: Vec::with_capacity(max_rows),
             gamma: Vec::with_capacity(max_rows),
@@ -296,7 +143,7 @@ impl SapSolver {
             .map_or(&[], |&(row, k)| &self.gamma[row..row + k])
     }
 
-    /// Force γᵢ/δt of one constraint (mean force over the step) in its local frame [N]; empty
+    /// Force γᵢ/δt of one constraint (mean force over the step) in its local frame \[N\]; empty
     /// for an unknown id.
     pub fn force(&self, id: ConstraintId) -> &[f64] {
         self.layout
@@ -336,8 +183,8 @@ impl SapSolver {
         }
         self.scratch = vec![0.0; nv];
         self.H = vec![0.0; nv * nv];
+        self.A_sym = vec![0.0; nv * nv];
         self.gj = vec![0.0; 3 * nv];
-        self.rows3 = vec![0.0; 3 * nv];
     }
 
     fn resize_constraints(&mut self, problem: &SapProblem) {
@@ -369,37 +216,56 @@ impl SapSolver {
     fn prepare(&mut self, problem: &SapProblem) -> bool {
         let (nv, dt) = (self.nv, self.dt);
         let A = problem.dynamics_matrix();
-        let mut exact = self.params.delassus == DelassusEstimate::Exact;
+        let m = problem.num_rows();
         let mut a_spd = true;
+        let mut exact = self.params.delassus == DelassusEstimate::Exact;
         if exact {
-            copy_lower(A, &mut self.H);
-            if cholesky::factor_in_place(&mut self.H, nv).is_err() {
-                exact = false;
-                a_spd = false;
+            // X = L⁻¹·Jᵀ for all m rows at once (X row-major nv × m), with the problem's factor
+            // of A or a fresh one in the H buffer
+            let L: &[f64] = match problem.dynamics_factor() {
+                Some(L) => L,
+                None => {
+                    copy_lower(A, &mut self.H);
+                    if dense::factor_in_place(&mut self.H, nv).is_ok() {
+                        &self.H
+                    } else {
+                        a_spd = false;
+                        exact = false;
+                        &[]
+                    }
+                }
+            };
+            if exact {
+                self.delassus_x.clear();
+                self.delassus_x.resize(nv * m, 0.0);
+                let X = &mut self.delassus_x;
+                for e in &problem.entries {
+                    for r in 0..e.rows {
+                        for a in 0..e.ncols {
+                            let c = problem.cols[e.col_offset + a];
+                            X[c * m + e.row + r] = problem.values[e.value_offset + r * e.ncols + a];
+                        }
+                    }
+                }
+                dense::solve_lower_rows_in_place(L, nv, X, m);
             }
         }
         let v0 = problem.initial_velocity();
         for (i, e) in problem.entries.iter().enumerate() {
             let k = e.rows;
-            // W = J·A⁻¹·Jᵀ (exact: rows of L⁻¹Jᵀ; diagonal: weights 1/A_cc)
+            // Wᵢ = Jᵢ·A⁻¹·Jᵢᵀ = XᵢᵀXᵢ (exact) or Jᵢ·diag(A)⁻¹·Jᵢᵀ
             let mut W = nalgebra::Matrix3::<f64>::zeros();
             if exact {
-                for r in 0..k {
-                    let y = &mut self.rows3[r * nv..(r + 1) * nv];
-                    y.fill(0.0);
-                    for a in 0..e.ncols {
-                        y[problem.cols[e.col_offset + a]] =
-                            problem.values[e.value_offset + r * e.ncols + a];
+                for c in 0..nv {
+                    let x = &self.delassus_x[c * m + e.row..c * m + e.row + k];
+                    for r in 0..k {
+                        for s in 0..=r {
+                            W[(r, s)] += x[r] * x[s];
+                        }
                     }
-                    cholesky::solve_lower_in_place(&self.H, nv, y);
                 }
                 for r in 0..k {
-                    for s in 0..=r {
-                        let (yr, ys) = (
-                            &self.rows3[r * nv..(r + 1) * nv],
-                            &self.rows3[s * nv..(s + 1) * nv],
-                        );
-                        W[(r, s)] = yr.iter().zip(ys).map(|(a, b)| a * b).sum();
+                    for s in 0..r {
                         W[(s, r)] = W[(r, s)];
                     }
                 }
@@ -506,7 +372,13 @@ impl SapSolver {
         for i in 0..nv {
             self.inv_sqrt_diag[i] = 1.0 / A[(i, i)].max(f64::MIN_POSITIVE).sqrt();
         }
-        self.Av_star.sygemv(1.0, A, v_star, 0.0);
+        symmetric_from_lower(A, &mut self.A_sym);
+        dense::symv(
+            &self.A_sym,
+            nv,
+            v_star.as_slice(),
+            self.Av_star.as_mut_slice(),
+        );
         stats.dynamics_matrix_not_spd = !self.prepare(problem);
 
         // warm start: the lower-cost of v* and v⁰ (§3.8), or the caller's guess
@@ -615,10 +487,14 @@ impl SapSolver {
 
     /// Evaluate at the current v: r = v − v*, A·r, every law, γ, Jᵀγ; returns ℓ(v).
     fn evaluate(&mut self, problem: &SapProblem) -> f64 {
-        let A = problem.dynamics_matrix();
         self.r.copy_from(&self.v);
         self.r -= problem.free_motion_velocity();
-        self.Ar.sygemv(1.0, A, &self.r, 0.0);
+        dense::symv(
+            &self.A_sym,
+            self.nv,
+            self.r.as_slice(),
+            self.Ar.as_mut_slice(),
+        );
         self.momentum_cost = 0.5 * self.r.dot(&self.Ar);
         let mut cost = self.momentum_cost;
         self.jt_gamma.fill(0.0);
@@ -669,7 +545,7 @@ impl SapSolver {
                 }
             }
             stats.factorizations += 1;
-            if cholesky::factor_in_place(&mut self.H, nv).is_ok() {
+            if dense::factor_in_place(&mut self.H, nv).is_ok() {
                 return true;
             }
             stats.hessian_shifts += 1;
@@ -686,7 +562,7 @@ impl SapSolver {
     fn newton_direction(&mut self) -> f64 {
         self.dv.copy_from(&self.grad);
         self.dv.neg_mut();
-        cholesky::solve_in_place(&self.H, self.nv, self.dv.as_mut_slice());
+        dense::solve_in_place(&self.H, self.nv, self.dv.as_mut_slice());
         let d0 = self.grad.dot(&self.dv);
         if d0.is_finite() {
             d0
@@ -706,9 +582,13 @@ impl SapSolver {
     /// Exact line search: the root of ℓ′(α) on (0, α_max] by Newton's method safeguarded with
     /// bisection (contact-sim.md §3.6). `d0` = ℓ′(0) < 0. Returns α and the trial count.
     fn line_search(&mut self, problem: &SapProblem, d0: f64) -> (f64, usize) {
-        let A = problem.dynamics_matrix();
         // p = A·Δv, Δvc = J·Δv; ℓ_A(α) = ℓ_A(0) + α·a₁ + ½α²·a₂
-        self.p.sygemv(1.0, A, &self.dv, 0.0);
+        dense::symv(
+            &self.A_sym,
+            self.nv,
+            self.dv.as_slice(),
+            self.p.as_mut_slice(),
+        );
         let a2 = self.dv.dot(&self.p);
         let a1 = self.p.dot(&self.r);
         for e in &problem.entries {
@@ -840,7 +720,7 @@ fn jacobian_times(problem: &SapProblem, e: &Entry, x: &[f64], vc: &mut [f64]) {
     let cols = &problem.cols[e.col_offset..e.col_offset + e.ncols];
     for (r, out) in vc.iter_mut().enumerate().take(e.rows) {
         let row = &problem.values[e.value_offset + r * e.ncols..e.value_offset + (r + 1) * e.ncols];
-        *out = row.iter().zip(cols).map(|(j, &c)| j * x[c]).sum();
+        *out = gather_dot(row, cols, x);
     }
 }
 
@@ -849,7 +729,37 @@ fn jacobian_times(problem: &SapProblem, e: &Entry, x: &[f64], vc: &mut [f64]) {
 fn row_dot(problem: &SapProblem, e: &Entry, r: usize, x: &[f64]) -> f64 {
     let cols = &problem.cols[e.col_offset..e.col_offset + e.ncols];
     let row = &problem.values[e.value_offset + r * e.ncols..e.value_offset + (r + 1) * e.ncols];
-    row.iter().zip(cols).map(|(j, &c)| j * x[c]).sum()
+    gather_dot(row, cols, x)
+}
+
+/// Σₐ row[a]·x[cols[a]] with four accumulators.
+#[inline]
+fn gather_dot(row: &[f64], cols: &[usize], x: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (rc, cc) = (row.chunks_exact(4), cols.chunks_exact(4));
+    let (rr, cr) = (rc.remainder(), cc.remainder());
+    for (r, c) in rc.zip(cc) {
+        for l in 0..4 {
+            acc[l] += r[l] * x[c[l]];
+        }
+    }
+    let mut s = (acc[0] + acc[2]) + (acc[1] + acc[3]);
+    for (r, &c) in rr.iter().zip(cr) {
+        s += r * x[c];
+    }
+    s
+}
+
+/// Fill the full symmetric column-major `S` from the lower triangle of A.
+fn symmetric_from_lower(A: &nalgebra::DMatrix<f64>, S: &mut [f64]) {
+    let n = A.nrows();
+    let a = A.as_slice();
+    for j in 0..n {
+        for i in j..n {
+            S[i + j * n] = a[i + j * n];
+            S[j + i * n] = a[i + j * n];
+        }
+    }
 }
 
 /// out += Jᵢᵀ·γᵢ.
@@ -879,19 +789,42 @@ fn add_jtgj(
     gj: &mut [f64],
 ) {
     let (k, n) = (e.rows, e.ncols);
+    if n == 0 {
+        return;
+    }
     let J = &problem.values[e.value_offset..e.value_offset + k * n];
     let cols = &problem.cols[e.col_offset..e.col_offset + n];
     // GJ (k × n, row-major)
     for r in 0..k {
         for a in 0..n {
-            gj[r * n + a] = (0..k).map(|q| G[(r, q)] * J[q * n + a]).sum();
+            let mut s = 0.0;
+            for q in 0..k {
+                s += G[(r, q)] * J[q * n + a];
+            }
+            gj[r * n + a] = s;
         }
     }
-    // columns are sorted, so cols[b] ≥ cols[a] for b ≥ a: the lower triangle
+    // H[cols[b], cols[a]] += Σᵣ J[r][b]·GJ[r][a] for b ≥ a; the columns are sorted, so this is
+    // the lower triangle. A contiguous column set (a foot: base and leg) takes slice axpys.
+    let contiguous = cols[n - 1] - cols[0] == n - 1;
     for a in 0..n {
-        let col = &mut H[cols[a] * nv..(cols[a] + 1) * nv];
-        for b in a..n {
-            col[cols[b]] += (0..k).map(|r| J[r * n + b] * gj[r * n + a]).sum::<f64>();
+        let ca = cols[a];
+        let col = &mut H[ca * nv..(ca + 1) * nv];
+        for r in 0..k {
+            let s = gj[r * n + a];
+            if s == 0.0 {
+                continue;
+            }
+            let row = &J[r * n + a..(r + 1) * n];
+            if contiguous {
+                for (h, j) in col[ca..ca + (n - a)].iter_mut().zip(row) {
+                    *h += s * j;
+                }
+            } else {
+                for (&cb, j) in cols[a..].iter().zip(row) {
+                    col[cb] += s * j;
+                }
+            }
         }
     }
 }
@@ -906,13 +839,4 @@ fn quad(G: &nalgebra::Matrix3<f64>, x: &[f64]) -> f64 {
         }
     }
     s
-}
-
-/// Copy the lower triangle of A into the column-major buffer `H`.
-fn copy_lower(A: &DMatrix<f64>, H: &mut [f64]) {
-    let n = A.nrows();
-    let a = A.as_slice();
-    for j in 0..n {
-        H[j * n + j..(j + 1) * n].copy_from_slice(&a[j * n + j..(j + 1) * n]);
-    }
 }
