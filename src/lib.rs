@@ -7,7 +7,8 @@
 //! simulation world) -> pipeline (FSM, references, OSC, C3) -> plant (simulator | endpoint) -> log.
 //!
 //! Layers, lowest first: [`model`] (spatial algebra, URDF, dynamics) < [`sim`] < [`config`] <
-//! [`task`] < [`cli`]. Lower layers never import higher ones (`tests/layering.rs`).
+//! [`task`] < [`cli`]. Lower layers never import higher ones (`tests/layering.rs`). [`log`] (the
+//! MCAP run recorder) imports nothing of the crate, so every layer may use it.
 //!
 //! Conventions: SI units. Floating base q = [qw, qx, qy, qz, x, y, z] and
 //! v = [ωx, ωy, ωz, vx, vy, vz], angular and linear velocity both in the world frame (Diss. 3.1.1).
@@ -16,6 +17,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod log;
 pub mod model;
 pub mod plant;
 pub mod sim;

@@ -1,0 +1,496 @@
+//! The [`Recorder`]: one MCAP file, typed channel handles, chunk flushing, finish on drop.
+//!
+//! Writing a message: encode it into the recorder's one reused buffer, hand the bytes to the
+//! `mcap` writer (which appends them to the open chunk in memory), and close the chunk when it
+//! has grown past [`RecorderOptions::chunk_bytes`] or [`RecorderOptions::flush_period`] of
+//! simulated time has passed since the last close. Closing compresses the chunk, writes it in one
+//! piece with its message indexes, and flushes the file buffer to the OS. Chunk boundaries depend
+//! only on the messages and their times, so the same run gives the same bytes.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::marker::PhantomData;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::write::NoSeek;
+
+use super::message::Message;
+use super::LogError;
+
+/// Record overhead of one message in a chunk: opcode, length, channel id, sequence, two times.
+const MESSAGE_OVERHEAD: usize = 1 + 8 + 2 + 4 + 8 + 8;
+
+/// Source of recorder ids, so a handle cannot be used with the wrong recorder.
+static NEXT_RECORDER_ID: AtomicU64 = AtomicU64::new(1);
+
+type McapWriter = mcap::Writer<NoSeek<BufWriter<File>>>;
+
+/// Chunk compression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Compression {
+    /// zstd: about 2x smaller than lz4 on these logs, somewhat slower.
+    #[default]
+    Zstd,
+    /// lz4: fastest.
+    Lz4,
+    /// Uncompressed chunks.
+    None,
+}
+
+/// Settings of a [`Recorder`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecorderOptions {
+    /// Chunk compression.
+    pub compression: Compression,
+    /// Compression level; 0 = the codec's default (zstd 3). zstd 1 is faster and a little larger.
+    pub compression_level: u32,
+    /// Close a chunk once this many uncompressed bytes of messages are in it (bytes, > 0).
+    pub chunk_bytes: u64,
+    /// Close a chunk at least this often in simulated time (s, > 0): a killed run loses at most
+    /// this much of its end.
+    pub flush_period: f64,
+}
+
+impl Default for RecorderOptions {
+    fn default() -> Self {
+        Self {
+            compression: Compression::Zstd,
+            compression_level: 0,
+            chunk_bytes: 1 << 20,
+            flush_period: 1.0,
+        }
+    }
+}
+
+impl RecorderOptions {
+    fn validate(&self) -> Result<(), LogError> {
+        if self.chunk_bytes == 0 {
+            return Err(LogError::Options("chunk_bytes must be > 0".into()));
+        }
+        if !(self.flush_period.is_finite() && self.flush_period > 0.0) {
+            return Err(LogError::Options(format!(
+                "flush_period must be a positive number of seconds, got {}",
+                self.flush_period
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A typed handle to a registered channel: its topic and layout. Pass it to
+/// [`Recorder::write`] with data of the kind `M`.
+pub struct Channel<M: Message> {
+    recorder: u64,
+    slot: usize,
+    topic: String,
+    layout: M::Layout,
+    kind: PhantomData<fn() -> M>,
+}
+
+impl<M: Message> Channel<M> {
+    /// The channel's topic.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    /// The channel's layout (names).
+    pub fn layout(&self) -> &M::Layout {
+        &self.layout
+    }
+}
+
+impl<M: Message> std::fmt::Debug for Channel<M>
+where
+    M::Layout: std::fmt::Debug,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Channel")
+            .field("topic", &self.topic)
+            .field("layout", &self.layout)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Per-channel write state.
+#[derive(Debug)]
+struct Slot {
+    id: u16,
+    sequence: u32,
+    /// Minimum time between two messages (ns); 0 = every write.
+    period_ns: u64,
+    /// Earliest time of the next message (ns).
+    next_due_ns: u64,
+}
+
+impl Slot {
+    fn due(&self, t_ns: u64) -> bool {
+        self.period_ns == 0 || t_ns >= self.next_due_ns
+    }
+
+    fn advance(&mut self, t_ns: u64) {
+        self.sequence = self.sequence.wrapping_add(1);
+        if self.period_ns > 0 {
+            // keep the average rate; re-synchronise after a gap
+            self.next_due_ns = self.next_due_ns.saturating_add(self.period_ns);
+            if self.next_due_ns <= t_ns {
+                self.next_due_ns = t_ns.saturating_add(self.period_ns);
+            }
+        }
+    }
+}
+
+/// What a finished recorder wrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RecordStats {
+    /// Messages written.
+    pub messages: u64,
+    /// Chunks written.
+    pub chunks: u32,
+    /// File size (bytes).
+    pub bytes: u64,
+    /// Log time of the latest message (ns), if any.
+    pub end_time_ns: Option<u64>,
+}
+
+/// The run recorder: owns one MCAP file.
+///
+/// See the [module docs](super) for the call sequence. Not `Sync`: one thread (the simulation
+/// loop) writes.
+pub struct Recorder {
+    id: u64,
+    path: PathBuf,
+    writer: Option<McapWriter>,
+    options: RecorderOptions,
+    slots: Vec<Slot>,
+    topics: Vec<String>,
+    /// Reused encoding buffer.
+    buf: Vec<u8>,
+    /// Uncompressed bytes in the open chunk.
+    unflushed: u64,
+    /// Channels were registered since the last flush.
+    registered: bool,
+    flush_period_ns: u64,
+    next_flush_ns: u64,
+    messages: u64,
+    end_time_ns: Option<u64>,
+}
+
+impl std::fmt::Debug for Recorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Recorder")
+            .field("path", &self.path)
+            .field("topics", &self.topics)
+            .field("messages", &self.messages)
+            .field("finished", &self.writer.is_none())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Recorder {
+    /// Creates (or truncates) the MCAP file at `path` and writes its header.
+    ///
+    /// # Errors
+    /// [`LogError::Options`] for invalid options, [`LogError::Io`] if the file cannot be
+    /// created, [`LogError::Mcap`] if the header cannot be written.
+    pub fn create(path: impl AsRef<Path>, options: RecorderOptions) -> Result<Self, LogError> {
+        options.validate()?;
+        let path = path.as_ref().to_path_buf();
+        let file = File::create(&path).map_err(|source| LogError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        let compression = match options.compression {
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::None => None,
+        };
+        // We close chunks ourselves (chunk_size None). disable_seeking builds each chunk in
+        // memory and writes it whole; NoSeek counts positions so the BufWriter is never flushed
+        // by a seek. No zstd worker threads: the machine's cores belong to the simulation.
+        let writer = mcap::WriteOptions::new()
+            .compression(compression)
+            .compression_level(options.compression_level)
+            .compression_threads(0)
+            .chunk_size(None)
+            .disable_seeking(true)
+            .library(format!(
+                "ctl/{} {}",
+                env!("CARGO_PKG_VERSION"),
+                mcap::LIBRARY_IDENTIFIER
+            ))
+            .create(NoSeek::new(BufWriter::with_capacity(1 << 16, file)))?;
+        // flush_period was validated positive and finite; clamp absurd values
+        let flush_period_ns = (options.flush_period * 1e9).clamp(1.0, u64::MAX as f64) as u64;
+        Ok(Self {
+            id: NEXT_RECORDER_ID.fetch_add(1, Ordering::Relaxed),
+            path,
+            writer: Some(writer),
+            options,
+            slots: Vec::new(),
+            topics: Vec::new(),
+            buf: Vec::with_capacity(1 << 14),
+            unflushed: 0,
+            registered: false,
+            flush_period_ns,
+            next_flush_ns: flush_period_ns,
+            messages: 0,
+            end_time_ns: None,
+        })
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The options the recorder was created with.
+    pub fn options(&self) -> &RecorderOptions {
+        &self.options
+    }
+
+    /// Registers a channel that takes every write.
+    ///
+    /// # Errors
+    /// [`LogError::Topic`] for an empty or already registered topic, [`LogError::Json`] or
+    /// [`LogError::Mcap`] if the schema or channel record cannot be written.
+    pub fn channel<M: Message>(
+        &mut self,
+        topic: &str,
+        layout: M::Layout,
+    ) -> Result<Channel<M>, LogError> {
+        self.register(topic, layout, 0)
+    }
+
+    /// Registers a channel that keeps at most one message per `period` seconds of simulated time
+    /// (e.g. `/tf` at 0.01 s while the simulation steps at 1 ms). Writes that come too early
+    /// return `Ok(false)` and are dropped.
+    ///
+    /// # Errors
+    /// As [`Recorder::channel`], and [`LogError::Options`] if `period` is negative or not finite.
+    pub fn channel_with_period<M: Message>(
+        &mut self,
+        topic: &str,
+        layout: M::Layout,
+        period: f64,
+    ) -> Result<Channel<M>, LogError> {
+        if !(period.is_finite() && period >= 0.0) {
+            return Err(LogError::Options(format!(
+                "period of `{topic}` must be >= 0 s, got {period}"
+            )));
+        }
+        let period_ns = to_ns(period).map_err(|_| {
+            LogError::Options(format!("period of `{topic}` is too large: {period} s"))
+        })?;
+        self.register(topic, layout, period_ns)
+    }
+
+    fn register<M: Message>(
+        &mut self,
+        topic: &str,
+        layout: M::Layout,
+        period_ns: u64,
+    ) -> Result<Channel<M>, LogError> {
+        if topic.is_empty() || self.topics.iter().any(|t| t == topic) {
+            return Err(LogError::Topic(topic.to_owned()));
+        }
+        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
+        let schema = serde_json::to_vec(&M::schema(&layout)).map_err(LogError::Json)?;
+        let schema_id = writer.add_schema(M::schema_name(&layout), "jsonschema", &schema)?;
+        let id = writer.add_channel(schema_id, topic, "json", &M::channel_metadata(&layout))?;
+        self.registered = true;
+        self.slots.push(Slot {
+            id,
+            sequence: 0,
+            period_ns,
+            next_due_ns: 0,
+        });
+        self.topics.push(topic.to_owned());
+        Ok(Channel {
+            recorder: self.id,
+            slot: self.slots.len() - 1,
+            topic: topic.to_owned(),
+            layout,
+            kind: PhantomData,
+        })
+    }
+
+    /// Whether a write to `channel` at time `t` would be kept (always true unless the channel
+    /// was registered with a period). Lets the caller skip computing a decimated message.
+    ///
+    /// # Errors
+    /// [`LogError::Time`] for an invalid time, [`LogError::ForeignChannel`] for a handle of
+    /// another recorder.
+    pub fn due<M: Message>(&self, channel: &Channel<M>, t: f64) -> Result<bool, LogError> {
+        let t_ns = to_ns(t)?;
+        Ok(self.slot(channel)?.due(t_ns))
+    }
+
+    /// Writes one message on `channel` at simulated time `t` (seconds; log and publish time are
+    /// `t` in nanoseconds). Returns `Ok(false)` if a decimated channel dropped it.
+    ///
+    /// # Errors
+    /// [`LogError::Length`] if `data` does not match the channel's layout (nothing is written),
+    /// [`LogError::Time`] for an invalid time, [`LogError::ForeignChannel`] for a handle of
+    /// another recorder, [`LogError::Mcap`] if the file cannot be written.
+    pub fn write<M: Message>(
+        &mut self,
+        channel: &Channel<M>,
+        t: f64,
+        data: M::Data<'_>,
+    ) -> Result<bool, LogError> {
+        let t_ns = to_ns(t)?;
+        if !self.slot(channel)?.due(t_ns) {
+            return Ok(false);
+        }
+        // put newly registered schemas and channels in a chunk of their own, so a killed run
+        // keeps them even if it dies before the first regular flush
+        if self.registered {
+            self.flush()?;
+        }
+
+        // encode into the reused buffer
+        self.buf.clear();
+        M::encode(&channel.layout, t_ns, data, &mut self.buf)
+            .map_err(|e| e.on_topic(&channel.topic))?;
+
+        // append to the open chunk
+        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
+        let slot = &mut self.slots[channel.slot];
+        writer.write_to_known_channel(
+            &MessageHeader {
+                channel_id: slot.id,
+                sequence: slot.sequence,
+                log_time: t_ns,
+                publish_time: t_ns,
+            },
+            &self.buf,
+        )?;
+        slot.advance(t_ns);
+        self.messages += 1;
+        self.end_time_ns = Some(self.end_time_ns.map_or(t_ns, |e| e.max(t_ns)));
+        self.unflushed += (self.buf.len() + MESSAGE_OVERHEAD) as u64;
+
+        // close the chunk when it is big enough or old enough
+        if self.unflushed >= self.options.chunk_bytes || t_ns >= self.next_flush_ns {
+            self.flush()?;
+            self.next_flush_ns = t_ns.saturating_add(self.flush_period_ns);
+        }
+        Ok(true)
+    }
+
+    /// Stores a file in the log as an MCAP attachment (e.g. `robot.urdf`, `application/xml`;
+    /// the resolved config, `application/toml`). Its log time is the latest message time.
+    ///
+    /// # Errors
+    /// [`LogError::Mcap`] if it cannot be written.
+    pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<(), LogError> {
+        let log_time = self.end_time_ns.unwrap_or(0);
+        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
+        writer.attach(&mcap::Attachment {
+            log_time,
+            create_time: 0,
+            name: name.to_owned(),
+            media_type: media_type.to_owned(),
+            data: std::borrow::Cow::Borrowed(data),
+        })?;
+        self.flush()
+    }
+
+    /// Writes an MCAP metadata record (e.g. `ctl_run` with version, seed and config hash).
+    ///
+    /// # Errors
+    /// [`LogError::Mcap`] if it cannot be written.
+    pub fn metadata(
+        &mut self,
+        name: &str,
+        entries: &BTreeMap<String, String>,
+    ) -> Result<(), LogError> {
+        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
+        writer.write_metadata(&Metadata {
+            name: name.to_owned(),
+            metadata: entries.clone(),
+        })?;
+        self.flush()
+    }
+
+    /// Closes the open chunk (if any) and pushes everything written so far to the OS.
+    ///
+    /// # Errors
+    /// [`LogError::Mcap`] if it cannot be written.
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
+        writer.flush()?;
+        self.unflushed = 0;
+        self.registered = false;
+        Ok(())
+    }
+
+    /// Messages written so far.
+    pub fn message_count(&self) -> u64 {
+        self.messages
+    }
+
+    /// Writes the last chunk, the summary (schemas, channels, statistics, indexes) and the
+    /// footer, and closes the file.
+    ///
+    /// # Errors
+    /// [`LogError::Mcap`] or [`LogError::Io`] if the end of the file cannot be written.
+    pub fn finish(mut self) -> Result<RecordStats, LogError> {
+        let writer = self.writer.take().ok_or(LogError::Finished)?;
+        let (chunks, bytes) = finish_writer(writer, &self.path)?;
+        Ok(RecordStats {
+            messages: self.messages,
+            chunks,
+            bytes,
+            end_time_ns: self.end_time_ns,
+        })
+    }
+
+    fn slot<M: Message>(&self, channel: &Channel<M>) -> Result<&Slot, LogError> {
+        if channel.recorder != self.id {
+            return Err(LogError::ForeignChannel(channel.topic.clone()));
+        }
+        self.slots
+            .get(channel.slot)
+            .ok_or_else(|| LogError::ForeignChannel(channel.topic.clone()))
+    }
+}
+
+impl Drop for Recorder {
+    /// Finishes the file if [`Recorder::finish`] was not called; errors are ignored.
+    fn drop(&mut self) {
+        if let Some(writer) = self.writer.take() {
+            let _ = finish_writer(writer, &self.path);
+        }
+    }
+}
+
+/// Finishes the MCAP writer and flushes the file; returns (chunks, file bytes).
+fn finish_writer(mut writer: McapWriter, path: &Path) -> Result<(u32, u64), LogError> {
+    let summary = writer.finish()?;
+    let chunks = summary.stats.map_or(0, |s| s.chunk_count);
+    let mut counted = writer.into_inner();
+    let io = |source| LogError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let bytes = counted.stream_position().map_err(io)?;
+    counted.into_inner().flush().map_err(io)?;
+    Ok((chunks, bytes))
+}
+
+/// Seconds to nanoseconds, rounded to the nearest.
+///
+/// # Errors
+/// [`LogError::Time`] if `t` is negative, not finite, or beyond `u64` nanoseconds.
+pub(crate) fn to_ns(t: f64) -> Result<u64, LogError> {
+    let ns = (t * 1e9).round();
+    if t.is_finite() && ns >= 0.0 && ns < u64::MAX as f64 {
+        Ok(ns as u64)
+    } else {
+        Err(LogError::Time(t))
+    }
+}
