@@ -105,12 +105,15 @@ pub(crate) fn timestamp(out: &mut Vec<u8>, t_ns: u64) -> Result<(), LogError> {
 
 /// Appends `data` as a quoted standard base64 string (RFC 4648, with padding).
 pub(crate) fn base64_value(out: &mut Vec<u8>, data: &[u8]) {
-    const ALPHABET: &[u8; 64] =
-        b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     out.reserve(data.len().div_ceil(3) * 4 + 2);
     out.push(b'"');
     for group in data.chunks(3) {
-        let b = [group[0], *group.get(1).unwrap_or(&0), *group.get(2).unwrap_or(&0)];
+        let b = [
+            group[0],
+            *group.get(1).unwrap_or(&0),
+            *group.get(2).unwrap_or(&0),
+        ];
         let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
         let sextet = |shift: u32| ALPHABET[((n >> shift) & 0x3f) as usize];
         out.push(sextet(18));

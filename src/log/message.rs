@@ -530,10 +530,14 @@ impl FramesLayout {
         for (parent, child) in pairs {
             let (parent, child) = (parent.as_ref(), child.as_ref());
             if parent.is_empty() {
-                return Err(LogError::Layout(format!("frame `{child}` has an empty parent")));
+                return Err(LogError::Layout(format!(
+                    "frame `{child}` has an empty parent"
+                )));
             }
             if parent == child {
-                return Err(LogError::Layout(format!("frame `{child}` is its own parent")));
+                return Err(LogError::Layout(format!(
+                    "frame `{child}` is its own parent"
+                )));
             }
             let mut f = Vec::new();
             f.extend_from_slice(b",\"parent_frame_id\":");

@@ -39,7 +39,9 @@ pub use message::{
     JointStates, Json, JsonLayout, Level, Log, Message, NamedValues, NamedValuesLayout, Names,
     RobotDescription, State, StateLayout, StateSample, Time, TimeSample,
 };
-pub use read::{read_log, read_messages, AttachmentReport, ChannelReport, LogReport, LoggedMessage};
+pub use read::{
+    read_log, read_messages, AttachmentReport, ChannelReport, LogReport, LoggedMessage,
+};
 pub use recorder::{Channel, Compression, RecordStats, Recorder, RecorderOptions};
 
 use std::path::PathBuf;

@@ -106,10 +106,7 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<LogReport, LogError> {
 /// # Errors
 /// [`LogError::Io`] if the file cannot be read, [`LogError::Json`] if a message on `topic` is not
 /// valid JSON.
-pub fn read_messages(
-    path: impl AsRef<Path>,
-    topic: &str,
-) -> Result<Vec<LoggedMessage>, LogError> {
+pub fn read_messages(path: impl AsRef<Path>, topic: &str) -> Result<Vec<LoggedMessage>, LogError> {
     let mut messages = Vec::new();
     scan(path.as_ref(), |channel, log_time, data| {
         if channel.topic == topic {
@@ -192,10 +189,8 @@ fn scan(
             }
             Record::Message { header, data } => {
                 let Some(channel) = channels.get_mut(&header.channel_id) else {
-                    report.stopped = Some(format!(
-                        "message on unknown channel {}",
-                        header.channel_id
-                    ));
+                    report.stopped =
+                        Some(format!("message on unknown channel {}", header.channel_id));
                     break;
                 };
                 let t = header.log_time;

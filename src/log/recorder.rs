@@ -1,10 +1,11 @@
 //! The [`Recorder`]: one MCAP file, typed channel handles, chunk flushing, finish on drop.
 //!
-//! Writing a message: encode it into the recorder's one reused buffer, hand the bytes to the
-//! `mcap` writer (which appends them to the open chunk in memory), and close the chunk when it
-//! has grown past [`RecorderOptions::chunk_bytes`] or [`RecorderOptions::flush_period`] of
-//! simulated time has passed since the last close. Closing compresses the chunk, writes it in one
-//! piece with its message indexes, and flushes the file buffer to the OS. Chunk boundaries depend
+//! Writing a message: if a new time step begins and the open chunk has grown past
+//! [`RecorderOptions::chunk_bytes`] or is older than [`RecorderOptions::flush_period`] of
+//! simulated time, close it first; then encode the message into the recorder's one reused buffer
+//! and hand the bytes to the `mcap` writer, which appends them to the open chunk in memory.
+//! Closing compresses the chunk, writes it in one piece with its message indexes, and flushes the
+//! file buffer to the OS. Chunks hold whole time steps (all messages of one `t`). Chunk boundaries depend
 //! only on the messages and their times, so the same run gives the same bytes.
 
 use std::collections::BTreeMap;
@@ -133,11 +134,10 @@ impl Slot {
     fn advance(&mut self, t_ns: u64) {
         self.sequence = self.sequence.wrapping_add(1);
         if self.period_ns > 0 {
-            // keep the average rate; re-synchronise after a gap
-            self.next_due_ns = self.next_due_ns.saturating_add(self.period_ns);
-            if self.next_due_ns <= t_ns {
-                self.next_due_ns = t_ns.saturating_add(self.period_ns);
-            }
+            // the next window [k p, (k + 1) p) of simulated time
+            self.next_due_ns = (t_ns / self.period_ns)
+                .saturating_add(1)
+                .saturating_mul(self.period_ns);
         }
     }
 }
@@ -264,9 +264,9 @@ impl Recorder {
         self.register(topic, layout, 0)
     }
 
-    /// Registers a channel that keeps at most one message per `period` seconds of simulated time
-    /// (e.g. `/tf` at 0.01 s while the simulation steps at 1 ms). Writes that come too early
-    /// return `Ok(false)` and are dropped.
+    /// Registers a channel that keeps one message per `period` seconds of simulated time (e.g.
+    /// `/tf` at 0.01 s while the simulation steps at 1 ms): the first write in each window
+    /// `[k period, (k + 1) period)`. Other writes return `Ok(false)` and are dropped.
     ///
     /// # Errors
     /// As [`Recorder::channel`], and [`LogError::Options`] if `period` is negative or not finite.
@@ -345,6 +345,13 @@ impl Recorder {
         if !self.slot(channel)?.due(t_ns) {
             return Ok(false);
         }
+        // close the open chunk when it is big enough or old enough, but only between time
+        // steps, so a chunk (and a killed run's log) never ends halfway through a step
+        let new_step = self.end_time_ns.is_none_or(|end| t_ns > end);
+        if new_step && (self.unflushed >= self.options.chunk_bytes || t_ns >= self.next_flush_ns) {
+            self.flush()?;
+            self.next_flush_ns = t_ns.saturating_add(self.flush_period_ns);
+        }
         // put newly registered schemas and channels in a chunk of their own, so a killed run
         // keeps them even if it dies before the first regular flush
         if self.registered {
@@ -372,12 +379,6 @@ impl Recorder {
         self.messages += 1;
         self.end_time_ns = Some(self.end_time_ns.map_or(t_ns, |e| e.max(t_ns)));
         self.unflushed += (self.buf.len() + MESSAGE_OVERHEAD) as u64;
-
-        // close the chunk when it is big enough or old enough
-        if self.unflushed >= self.options.chunk_bytes || t_ns >= self.next_flush_ns {
-            self.flush()?;
-            self.next_flush_ns = t_ns.saturating_add(self.flush_period_ns);
-        }
         Ok(true)
     }
 
