@@ -3,13 +3,19 @@
 //! links) plus `/joint_states` (16 joints) every 10th step, as a 1 kHz simulation with 100 Hz
 //! transforms logs them. Flushes are amortised over the steps. Writes go to `/dev/null` where it
 //! exists, so the numbers are CPU time (encoding + compression), not disk.
+//!
+//! `inline/*`: everything on the calling thread, per codec. `background/*`: the default writer
+//! thread; each step also spins for 30 µs of stand-in physics (the writer thread would otherwise
+//! be the bottleneck of an empty loop), so the recorder's cost to the loop is
+//! `background/zstd3_30us - spin_30us`.
 
 use std::hint::black_box;
+use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ctl::log::{
     topics, Compression, ContactSample, Contacts, FrameTransforms, FramesLayout, JointSample,
-    JointStates, NamedValues, NamedValuesLayout, Names, Recorder, RecorderOptions, State,
+    JointStates, Message, NamedValues, NamedValuesLayout, Names, Recorder, RecorderOptions, State,
     StateLayout, StateSample, Time, TimeSample,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -25,16 +31,20 @@ fn bench_step(c: &mut Criterion) {
     } else {
         dir.path().join("bench.mcap")
     };
+    let physics = Duration::from_micros(30);
+    c.bench_function("log/cassie_step/spin_30us", |b| b.iter(|| spin(physics)));
     let cases = [
-        ("zstd3", Compression::Zstd, 0),
-        ("zstd1", Compression::Zstd, 1),
-        ("lz4", Compression::Lz4, 0),
-        ("none", Compression::None, 0),
+        ("inline/zstd3", Compression::Zstd, 0, false),
+        ("inline/zstd1", Compression::Zstd, 1, false),
+        ("inline/lz4", Compression::Lz4, 0, false),
+        ("inline/none", Compression::None, 0, false),
+        ("background/zstd3_30us", Compression::Zstd, 0, true),
     ];
-    for (label, compression, level) in cases {
+    for (label, compression, level, background) in cases {
         let options = RecorderOptions {
             compression,
             compression_level: level,
+            background,
             ..RecorderOptions::default()
         };
         let mut rec = Recorder::create(&sink, options).expect("create");
@@ -109,9 +119,44 @@ fn bench_step(c: &mut Criterion) {
             })
             .collect();
 
+        if label == "inline/none" {
+            // the JSON encoding alone, the floor of any writer
+            let mut out = Vec::with_capacity(1 << 14);
+            let mut k = 0u64;
+            c.bench_function("log/cassie_step/encode_only", |b| {
+                b.iter(|| {
+                    k += 1;
+                    let t_ns = k * 1_000_000;
+                    out.clear();
+                    let sample = TimeSample { step: k, wall: 0.0 };
+                    Time::encode(time.layout(), t_ns, sample, &mut out).expect("encode");
+                    let sample = StateSample { q: &q, v: &v };
+                    State::encode(state.layout(), t_ns, sample, &mut out).expect("encode");
+                    NamedValues::encode(commanded.layout(), t_ns, &u, &mut out).expect("encode");
+                    NamedValues::encode(applied.layout(), t_ns, &u, &mut out).expect("encode");
+                    Contacts::encode(contacts.layout(), t_ns, &contact, &mut out).expect("encode");
+                    if k.is_multiple_of(10) {
+                        FrameTransforms::encode(tf.layout(), t_ns, &poses, &mut out)
+                            .expect("encode");
+                        let joints = JointSample {
+                            position: &q[7..],
+                            velocity: Some(&v[6..]),
+                            effort: None,
+                        };
+                        JointStates::encode(joint_states.layout(), t_ns, joints, &mut out)
+                            .expect("encode");
+                    }
+                    black_box(out.len())
+                });
+            });
+        }
+
         let mut step = 0u64;
         c.bench_function(&format!("log/cassie_step/{label}"), |b| {
             b.iter(|| {
+                if background {
+                    spin(physics);
+                }
                 step += 1;
                 let t = step as f64 * 1e-3;
                 // change every value a little so the compressor sees fresh digits
@@ -142,6 +187,14 @@ fn bench_step(c: &mut Criterion) {
             });
         });
         rec.finish().expect("finish");
+    }
+}
+
+/// Busy-waits for `d` (a stand-in for a physics step).
+fn spin(d: Duration) {
+    let start = Instant::now();
+    while start.elapsed() < d {
+        std::hint::spin_loop();
     }
 }
 

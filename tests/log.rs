@@ -375,37 +375,40 @@ fn urdf_attachment_and_robot_description_round_trip() {
 #[test]
 fn killed_writer_leaves_a_log_readable_up_to_the_last_flushed_chunk() {
     let dir = tempfile::tempdir().expect("tempdir");
-    let path = dir.path().join("run.mcap");
-    let options = RecorderOptions {
-        flush_period: 0.05,
-        ..RecorderOptions::default()
-    };
-    // chunks close before the steps at t = 50 ms and 100 ms; steps 100..120 ms are in the open
-    // chunk, lost with the process
-    let rec = run(&path, options, 120, 0.01);
-    // a kill: no finish, no drop, the file buffer is never flushed
-    std::mem::forget(rec);
+    for background in [false, true] {
+        let path = dir.path().join(format!("run-{background}.mcap"));
+        let options = RecorderOptions {
+            flush_period: 0.05,
+            background,
+            ..RecorderOptions::default()
+        };
+        // chunks close before the steps at t = 50 ms and 100 ms; steps 100..120 ms are in the
+        // open chunk, lost with the process
+        let mut rec = run(&path, options, 120, 0.01);
+        // the writer thread has taken everything in (so the test does not race it)
+        rec.sync().expect("sync");
+        // a kill: no finish, no drop, the open chunk and the file buffer are never written
+        std::mem::forget(rec);
 
-    let report = read_log(&path).expect("read");
-    assert!(!report.finished);
-    assert!(report.stopped.is_some());
-    // whole steps: every per-step channel stops at 99 ms
-    for topic in [
-        topics::TIME,
-        topics::STATE,
-        topics::TORQUE_APPLIED,
-        topics::CONTACTS,
-    ] {
-        assert_eq!(count(&report, topic), 99, "{topic}");
+        let report = read_log(&path).expect("read");
+        assert!(!report.finished);
+        assert!(report.stopped.is_some());
+        // whole steps: every per-step channel stops at 99 ms
+        for topic in [
+            topics::TIME,
+            topics::STATE,
+            topics::TORQUE_APPLIED,
+            topics::CONTACTS,
+        ] {
+            assert_eq!(count(&report, topic), 99, "{topic}");
+        }
+        assert_eq!(count(&report, topics::TF), 10);
+        assert_eq!(report.last_log_time, Some(99_000_000));
+        assert_eq!(report.attachments.len(), 1);
+        assert_eq!(report.channels.len(), 9);
+        let contacts = read_messages(&path, topics::CONTACTS).expect("read");
+        assert_eq!(contacts.len(), 99);
     }
-    assert_eq!(count(&report, topics::TF), 10);
-    assert_eq!(report.last_log_time, Some(99_000_000));
-    assert_eq!(report.attachments.len(), 1);
-    assert_eq!(report.channels.len(), 9);
-    assert_eq!(
-        read_messages(&path, topics::CONTACTS).expect("read").len(),
-        99
-    );
 }
 
 #[test]
@@ -447,24 +450,32 @@ fn dropping_an_unfinished_recorder_finishes_the_file() {
 }
 
 #[test]
-fn the_same_run_gives_the_same_bytes_with_every_compression() {
+fn the_same_run_gives_the_same_bytes_with_every_compression_and_writer() {
     let dir = tempfile::tempdir().expect("tempdir");
     for compression in [Compression::Zstd, Compression::Lz4, Compression::None] {
-        let options = RecorderOptions {
+        let options = |background| RecorderOptions {
             compression,
             flush_period: 0.02,
+            background,
             ..RecorderOptions::default()
         };
-        let a = dir.path().join("a.mcap");
-        let b = dir.path().join("b.mcap");
-        run(&a, options.clone(), 50, 0.01).finish().expect("finish");
-        run(&b, options, 50, 0.01).finish().expect("finish");
-        let (a, b) = (std::fs::read(a).expect("a"), std::fs::read(b).expect("b"));
-        assert_eq!(a, b, "{compression:?}");
-        let report = read_log(dir.path().join("a.mcap")).expect("read");
-        assert!(
-            report.finished && count(&report, topics::STATE) == 50,
-            "{compression:?}"
+        let mut files = Vec::new();
+        for background in [true, true, false] {
+            let path = dir.path().join(format!("run-{}.mcap", files.len()));
+            run(&path, options(background), 50, 0.01)
+                .finish()
+                .expect("finish");
+            let report = read_log(&path).expect("read");
+            assert!(
+                report.finished && count(&report, topics::STATE) == 50,
+                "{compression:?}"
+            );
+            files.push(std::fs::read(&path).expect("read"));
+        }
+        assert_eq!(files[0], files[1], "{compression:?}: two runs");
+        assert_eq!(
+            files[0], files[2],
+            "{compression:?}: writer thread vs inline"
         );
     }
 }

@@ -33,6 +33,7 @@ pub mod read;
 pub mod recorder;
 
 mod json;
+mod sink;
 
 pub use message::{
     ContactSample, Contacts, Description, Event, FrameTransforms, FramesLayout, JointSample,
@@ -112,6 +113,9 @@ pub enum LogError {
     /// An invalid [`RecorderOptions`] value.
     #[error("invalid recorder option: {0}")]
     Options(String),
+    /// The writer thread failed (the text is its error) or stopped.
+    #[error("log writer: {0}")]
+    Writer(String),
     /// The recorder was already finished.
     #[error("the recorder is finished")]
     Finished,

@@ -9,16 +9,14 @@
 //! only on the messages and their times, so the same run gives the same bytes.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use mcap::records::{MessageHeader, Metadata};
-use mcap::write::NoSeek;
 
 use super::message::Message;
+use super::sink::{AttachmentData, Registration, Sink};
 use super::LogError;
 
 /// Record overhead of one message in a chunk: opcode, length, channel id, sequence, two times.
@@ -26,8 +24,6 @@ const MESSAGE_OVERHEAD: usize = 1 + 8 + 2 + 4 + 8 + 8;
 
 /// Source of recorder ids, so a handle cannot be used with the wrong recorder.
 static NEXT_RECORDER_ID: AtomicU64 = AtomicU64::new(1);
-
-type McapWriter = mcap::Writer<NoSeek<BufWriter<File>>>;
 
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -53,6 +49,10 @@ pub struct RecorderOptions {
     /// Close a chunk at least this often in simulated time (s, > 0): a killed run loses at most
     /// this much of its end.
     pub flush_period: f64,
+    /// Compress and write on a writer thread: the caller only encodes (the recorder then costs
+    /// the simulation loop a few µs per Cassie-sized step instead of 10-15 µs). The file's bytes
+    /// are the same either way.
+    pub background: bool,
 }
 
 impl Default for RecorderOptions {
@@ -62,6 +62,7 @@ impl Default for RecorderOptions {
             compression_level: 0,
             chunk_bytes: 1 << 20,
             flush_period: 1.0,
+            background: true,
         }
     }
 }
@@ -133,11 +134,9 @@ impl Slot {
 
     fn advance(&mut self, t_ns: u64) {
         self.sequence = self.sequence.wrapping_add(1);
-        if self.period_ns > 0 {
-            // the next window [k p, (k + 1) p) of simulated time
-            self.next_due_ns = (t_ns / self.period_ns)
-                .saturating_add(1)
-                .saturating_mul(self.period_ns);
+        // the next window [k p, (k + 1) p) of simulated time (period 0: every write)
+        if let Some(k) = t_ns.checked_div(self.period_ns) {
+            self.next_due_ns = k.saturating_add(1).saturating_mul(self.period_ns);
         }
     }
 }
@@ -162,12 +161,11 @@ pub struct RecordStats {
 pub struct Recorder {
     id: u64,
     path: PathBuf,
-    writer: Option<McapWriter>,
+    /// `None` once finished.
+    sink: Option<Sink>,
     options: RecorderOptions,
     slots: Vec<Slot>,
     topics: Vec<String>,
-    /// Reused encoding buffer.
-    buf: Vec<u8>,
     /// Uncompressed bytes in the open chunk.
     unflushed: u64,
     /// Channels were registered since the last flush.
@@ -184,7 +182,7 @@ impl std::fmt::Debug for Recorder {
             .field("path", &self.path)
             .field("topics", &self.topics)
             .field("messages", &self.messages)
-            .field("finished", &self.writer.is_none())
+            .field("finished", &self.sink.is_none())
             .finish_non_exhaustive()
     }
 }
@@ -198,40 +196,16 @@ impl Recorder {
     pub fn create(path: impl AsRef<Path>, options: RecorderOptions) -> Result<Self, LogError> {
         options.validate()?;
         let path = path.as_ref().to_path_buf();
-        let file = File::create(&path).map_err(|source| LogError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        let compression = match options.compression {
-            Compression::Zstd => Some(mcap::Compression::Zstd),
-            Compression::Lz4 => Some(mcap::Compression::Lz4),
-            Compression::None => None,
-        };
-        // We close chunks ourselves (chunk_size None). disable_seeking builds each chunk in
-        // memory and writes it whole; NoSeek counts positions so the BufWriter is never flushed
-        // by a seek. No zstd worker threads: the machine's cores belong to the simulation.
-        let writer = mcap::WriteOptions::new()
-            .compression(compression)
-            .compression_level(options.compression_level)
-            .compression_threads(0)
-            .chunk_size(None)
-            .disable_seeking(true)
-            .library(format!(
-                "ctl/{} {}",
-                env!("CARGO_PKG_VERSION"),
-                mcap::LIBRARY_IDENTIFIER
-            ))
-            .create(NoSeek::new(BufWriter::with_capacity(1 << 16, file)))?;
+        let sink = Sink::open(&path, &options)?;
         // flush_period was validated positive and finite; clamp absurd values
         let flush_period_ns = (options.flush_period * 1e9).clamp(1.0, u64::MAX as f64) as u64;
         Ok(Self {
             id: NEXT_RECORDER_ID.fetch_add(1, Ordering::Relaxed),
             path,
-            writer: Some(writer),
+            sink: Some(sink),
             options,
             slots: Vec::new(),
             topics: Vec::new(),
-            buf: Vec::with_capacity(1 << 14),
             unflushed: 0,
             registered: false,
             flush_period_ns,
@@ -296,10 +270,13 @@ impl Recorder {
         if topic.is_empty() || self.topics.iter().any(|t| t == topic) {
             return Err(LogError::Topic(topic.to_owned()));
         }
-        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
-        let schema = serde_json::to_vec(&M::schema(&layout)).map_err(LogError::Json)?;
-        let schema_id = writer.add_schema(M::schema_name(&layout), "jsonschema", &schema)?;
-        let id = writer.add_channel(schema_id, topic, "json", &M::channel_metadata(&layout))?;
+        let sink = self.sink.as_mut().ok_or(LogError::Finished)?;
+        let id = sink.register(Registration {
+            schema_name: M::schema_name(&layout).to_owned(),
+            schema: serde_json::to_vec(&M::schema(&layout)).map_err(LogError::Json)?,
+            topic: topic.to_owned(),
+            metadata: M::channel_metadata(&layout),
+        })?;
         self.registered = true;
         self.slots.push(Slot {
             id,
@@ -349,36 +326,31 @@ impl Recorder {
         // steps, so a chunk (and a killed run's log) never ends halfway through a step
         let new_step = self.end_time_ns.is_none_or(|end| t_ns > end);
         if new_step && (self.unflushed >= self.options.chunk_bytes || t_ns >= self.next_flush_ns) {
-            self.flush()?;
+            self.close_chunk()?;
             self.next_flush_ns = t_ns.saturating_add(self.flush_period_ns);
         }
         // put newly registered schemas and channels in a chunk of their own, so a killed run
         // keeps them even if it dies before the first regular flush
         if self.registered {
-            self.flush()?;
+            self.close_chunk()?;
         }
 
-        // encode into the reused buffer
-        self.buf.clear();
-        M::encode(&channel.layout, t_ns, data, &mut self.buf)
-            .map_err(|e| e.on_topic(&channel.topic))?;
-
-        // append to the open chunk
-        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
+        // encode and hand over
+        let sink = self.sink.as_mut().ok_or(LogError::Finished)?;
         let slot = &mut self.slots[channel.slot];
-        writer.write_to_known_channel(
-            &MessageHeader {
-                channel_id: slot.id,
-                sequence: slot.sequence,
-                log_time: t_ns,
-                publish_time: t_ns,
-            },
-            &self.buf,
-        )?;
+        let header = MessageHeader {
+            channel_id: slot.id,
+            sequence: slot.sequence,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
+        let len = sink
+            .write(&header, |out| M::encode(&channel.layout, t_ns, data, out))
+            .map_err(|e| e.on_topic(&channel.topic))?;
         slot.advance(t_ns);
         self.messages += 1;
         self.end_time_ns = Some(self.end_time_ns.map_or(t_ns, |e| e.max(t_ns)));
-        self.unflushed += (self.buf.len() + MESSAGE_OVERHEAD) as u64;
+        self.unflushed += (len + MESSAGE_OVERHEAD) as u64;
         Ok(true)
     }
 
@@ -389,15 +361,15 @@ impl Recorder {
     /// [`LogError::Mcap`] if it cannot be written.
     pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<(), LogError> {
         let log_time = self.end_time_ns.unwrap_or(0);
-        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
-        writer.attach(&mcap::Attachment {
-            log_time,
-            create_time: 0,
+        let sink = self.sink.as_mut().ok_or(LogError::Finished)?;
+        sink.attach(AttachmentData {
             name: name.to_owned(),
             media_type: media_type.to_owned(),
-            data: std::borrow::Cow::Borrowed(data),
+            data: data.to_vec(),
+            log_time,
         })?;
-        self.flush()
+        self.chunk_closed();
+        Ok(())
     }
 
     /// Writes an MCAP metadata record (e.g. `ctl_run` with version, seed and config hash).
@@ -409,24 +381,46 @@ impl Recorder {
         name: &str,
         entries: &BTreeMap<String, String>,
     ) -> Result<(), LogError> {
-        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
-        writer.write_metadata(&Metadata {
+        let sink = self.sink.as_mut().ok_or(LogError::Finished)?;
+        sink.metadata(Metadata {
             name: name.to_owned(),
             metadata: entries.clone(),
         })?;
-        self.flush()
+        self.chunk_closed();
+        Ok(())
     }
 
-    /// Closes the open chunk (if any) and pushes everything written so far to the OS.
+    /// Closes the open chunk (if any) and returns once everything written so far is in the OS's
+    /// hands (a killed process keeps it).
     ///
     /// # Errors
-    /// [`LogError::Mcap`] if it cannot be written.
+    /// [`LogError::Mcap`] or [`LogError::Writer`] if it cannot be written.
     pub fn flush(&mut self) -> Result<(), LogError> {
-        let writer = self.writer.as_mut().ok_or(LogError::Finished)?;
-        writer.flush()?;
+        self.sink.as_mut().ok_or(LogError::Finished)?.flush(true)?;
+        self.chunk_closed();
+        Ok(())
+    }
+
+    /// Returns once the writer thread has taken in everything written so far, without closing
+    /// the open chunk (whose messages stay in memory until it closes). Does nothing when
+    /// [`RecorderOptions::background`] is off.
+    ///
+    /// # Errors
+    /// [`LogError::Writer`] if the writer thread failed.
+    pub fn sync(&mut self) -> Result<(), LogError> {
+        self.sink.as_mut().ok_or(LogError::Finished)?.sync()
+    }
+
+    /// Closes the open chunk without waiting for the writer thread (the periodic flush).
+    fn close_chunk(&mut self) -> Result<(), LogError> {
+        self.sink.as_mut().ok_or(LogError::Finished)?.flush(false)?;
+        self.chunk_closed();
+        Ok(())
+    }
+
+    fn chunk_closed(&mut self) {
         self.unflushed = 0;
         self.registered = false;
-        Ok(())
     }
 
     /// Messages written so far.
@@ -440,12 +434,12 @@ impl Recorder {
     /// # Errors
     /// [`LogError::Mcap`] or [`LogError::Io`] if the end of the file cannot be written.
     pub fn finish(mut self) -> Result<RecordStats, LogError> {
-        let writer = self.writer.take().ok_or(LogError::Finished)?;
-        let (chunks, bytes) = finish_writer(writer, &self.path)?;
+        let sink = self.sink.take().ok_or(LogError::Finished)?;
+        let finished = sink.finish()?;
         Ok(RecordStats {
             messages: self.messages,
-            chunks,
-            bytes,
+            chunks: finished.chunks,
+            bytes: finished.bytes,
             end_time_ns: self.end_time_ns,
         })
     }
@@ -463,24 +457,10 @@ impl Recorder {
 impl Drop for Recorder {
     /// Finishes the file if [`Recorder::finish`] was not called; errors are ignored.
     fn drop(&mut self) {
-        if let Some(writer) = self.writer.take() {
-            let _ = finish_writer(writer, &self.path);
+        if let Some(sink) = self.sink.take() {
+            let _ = sink.finish();
         }
     }
-}
-
-/// Finishes the MCAP writer and flushes the file; returns (chunks, file bytes).
-fn finish_writer(mut writer: McapWriter, path: &Path) -> Result<(u32, u64), LogError> {
-    let summary = writer.finish()?;
-    let chunks = summary.stats.map_or(0, |s| s.chunk_count);
-    let mut counted = writer.into_inner();
-    let io = |source| LogError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let bytes = counted.stream_position().map_err(io)?;
-    counted.into_inner().flush().map_err(io)?;
-    Ok((chunks, bytes))
 }
 
 /// Seconds to nanoseconds, rounded to the nearest.
