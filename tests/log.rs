@@ -500,8 +500,8 @@ fn small_chunks_close_by_size() {
 fn bytes_per_simulated_second_of_a_cassie_sized_log() {
     let dir = tempfile::tempdir().expect("tempdir");
     for (compression, level) in [
-        (Compression::Zstd, 0),
         (Compression::Zstd, 1),
+        (Compression::Zstd, 3),
         (Compression::Lz4, 0),
     ] {
         let path = dir.path().join("run.mcap");
@@ -840,6 +840,25 @@ fn decimated_channels_keep_one_message_per_period() {
         times.windows(2).all(|w| w[1] - w[0] == 10_000_000),
         "{times:?}"
     );
+}
+
+#[test]
+fn a_recorder_can_move_to_another_thread() {
+    fn is_send<T: Send>() {}
+    is_send::<Recorder>();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("run.mcap");
+    let rec = Recorder::create(&path, RecorderOptions::default()).expect("create");
+    let stats = std::thread::spawn(move || {
+        let mut rec = rec;
+        let ch = rec.channel::<Time>(topics::TIME, ()).expect("channel");
+        rec.write(&ch, 0.25, TimeSample { step: 1, wall: 0.0 })
+            .expect("write");
+        rec.finish().expect("finish")
+    })
+    .join()
+    .expect("join");
+    assert_eq!(stats.end_time_ns, Some(250_000_000));
 }
 
 // ------------------------------------------------------------------------------------------------

@@ -1,12 +1,12 @@
 //! The [`Recorder`]: one MCAP file, typed channel handles, chunk flushing, finish on drop.
 //!
-//! Writing a message: if a new time step begins and the open chunk has grown past
-//! [`RecorderOptions::chunk_bytes`] or is older than [`RecorderOptions::flush_period`] of
-//! simulated time, close it first; then encode the message into the recorder's one reused buffer
-//! and hand the bytes to the `mcap` writer, which appends them to the open chunk in memory.
-//! Closing compresses the chunk, writes it in one piece with its message indexes, and flushes the
-//! file buffer to the OS. Chunks hold whole time steps (all messages of one `t`). Chunk boundaries depend
-//! only on the messages and their times, so the same run gives the same bytes.
+//! Writing a message: when a new time step begins and the open chunk is bigger than
+//! [`RecorderOptions::chunk_bytes`] or older than [`RecorderOptions::flush_period`] of simulated
+//! time, close it first; then encode the message into a reused buffer and hand it to the `mcap`
+//! writer (inline or on the writer thread, see `sink.rs`), which appends it to the open chunk in
+//! memory. Closing compresses the chunk, writes it whole with its message indexes, and flushes the
+//! file buffer to the OS. Chunks hold whole time steps, and their boundaries depend only on the
+//! messages and their times, so the same run gives the same bytes.
 
 use std::collections::BTreeMap;
 use std::marker::PhantomData;
@@ -28,10 +28,10 @@ static NEXT_RECORDER_ID: AtomicU64 = AtomicU64::new(1);
 /// Chunk compression.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Compression {
-    /// zstd: about 2x smaller than lz4 on these logs, somewhat slower.
+    /// zstd: about half the size of lz4 on these logs.
     #[default]
     Zstd,
-    /// lz4: fastest.
+    /// lz4: about twice the size of zstd here, and no faster; for tools without zstd.
     Lz4,
     /// Uncompressed chunks.
     None,
@@ -42,16 +42,18 @@ pub enum Compression {
 pub struct RecorderOptions {
     /// Chunk compression.
     pub compression: Compression,
-    /// Compression level; 0 = the codec's default (zstd 3). zstd 1 is faster and a little larger.
+    /// Compression level; 0 = the codec's default (zstd 3). On these logs zstd 1 is both faster
+    /// and slightly smaller than zstd 3, hence the default.
     pub compression_level: u32,
-    /// Close a chunk once this many uncompressed bytes of messages are in it (bytes, > 0).
+    /// Close a chunk, at the next step boundary, once this many uncompressed bytes of messages
+    /// are in it (bytes, > 0).
     pub chunk_bytes: u64,
     /// Close a chunk at least this often in simulated time (s, > 0): a killed run loses at most
     /// this much of its end.
     pub flush_period: f64,
-    /// Compress and write on a writer thread: the caller only encodes (the recorder then costs
-    /// the simulation loop a few µs per Cassie-sized step instead of 10-15 µs). The file's bytes
-    /// are the same either way.
+    /// Compress and write on a writer thread, so the calling thread only encodes JSON
+    /// (compression is most of the per-message cost; `benches/log.rs` measures both). The file's
+    /// bytes are the same either way.
     pub background: bool,
 }
 
@@ -59,7 +61,7 @@ impl Default for RecorderOptions {
     fn default() -> Self {
         Self {
             compression: Compression::Zstd,
-            compression_level: 0,
+            compression_level: 1,
             chunk_bytes: 1 << 20,
             flush_period: 1.0,
             background: true,
@@ -121,7 +123,7 @@ where
 struct Slot {
     id: u16,
     sequence: u32,
-    /// Minimum time between two messages (ns); 0 = every write.
+    /// Decimation period (ns); 0 = every write.
     period_ns: u64,
     /// Earliest time of the next message (ns).
     next_due_ns: u64,
@@ -311,7 +313,8 @@ impl Recorder {
     /// # Errors
     /// [`LogError::Length`] if `data` does not match the channel's layout (nothing is written),
     /// [`LogError::Time`] for an invalid time, [`LogError::ForeignChannel`] for a handle of
-    /// another recorder, [`LogError::Mcap`] if the file cannot be written.
+    /// another recorder, [`LogError::Mcap`] or [`LogError::Writer`] if the file cannot be
+    /// written (the writer thread's error shows up at a later call).
     pub fn write<M: Message>(
         &mut self,
         channel: &Channel<M>,
@@ -358,7 +361,7 @@ impl Recorder {
     /// the resolved config, `application/toml`). Its log time is the latest message time.
     ///
     /// # Errors
-    /// [`LogError::Mcap`] if it cannot be written.
+    /// [`LogError::Mcap`] or [`LogError::Writer`] if it cannot be written.
     pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<(), LogError> {
         let log_time = self.end_time_ns.unwrap_or(0);
         let sink = self.sink.as_mut().ok_or(LogError::Finished)?;
@@ -375,7 +378,7 @@ impl Recorder {
     /// Writes an MCAP metadata record (e.g. `ctl_run` with version, seed and config hash).
     ///
     /// # Errors
-    /// [`LogError::Mcap`] if it cannot be written.
+    /// [`LogError::Mcap`] or [`LogError::Writer`] if it cannot be written.
     pub fn metadata(
         &mut self,
         name: &str,
@@ -432,7 +435,8 @@ impl Recorder {
     /// footer, and closes the file.
     ///
     /// # Errors
-    /// [`LogError::Mcap`] or [`LogError::Io`] if the end of the file cannot be written.
+    /// [`LogError::Mcap`], [`LogError::Io`] or [`LogError::Writer`] if the file could not be
+    /// written to its end.
     pub fn finish(mut self) -> Result<RecordStats, LogError> {
         let sink = self.sink.take().ok_or(LogError::Finished)?;
         let finished = sink.finish()?;
