@@ -19,11 +19,36 @@
 //! 4. [`Recorder::finish`] writes the summary and index. Dropping an unfinished recorder finishes
 //!    it too (ignoring errors), so a run that unwinds still leaves an indexed file.
 //!
-//! Crash safety: chunks are closed and pushed to the OS every [`RecorderOptions::flush_period`]
-//! of simulated time and whenever [`RecorderOptions::chunk_bytes`] of messages have accumulated.
-//! A chunk is built in memory and written whole, so a killed process leaves a file that ends after
-//! its last complete chunk; [`read_log`] reads such a file up to there and says it was not
-//! finished.
+//! Crash safety: chunks are closed at step boundaries every [`RecorderOptions::flush_period`] of
+//! simulated time and whenever [`RecorderOptions::chunk_bytes`] of messages have accumulated. A
+//! chunk is built in memory and written whole, so a killed process leaves a file that ends after
+//! its last complete chunk (with the writer thread, minus what was still queued for it);
+//! [`read_log`] reads such a file up to there and says it was not finished. Chunk boundaries
+//! depend only on the messages and their times, and the writer thread does not change the bytes:
+//! the same run gives the same file.
+//!
+//! ```no_run
+//! use ctl::log::{topics, NamedValues, NamedValuesLayout, Recorder, RecorderOptions, State};
+//! use ctl::log::{StateLayout, StateSample};
+//!
+//! # fn main() -> Result<(), ctl::log::LogError> {
+//! let mut rec = Recorder::create("run.mcap", RecorderOptions::default())?;
+//! let layout = StateLayout::new(&["base_z", "knee"], &["base_vz", "kneedot"])?;
+//! let state = rec.channel::<State>(topics::STATE, layout)?;
+//! let torque = rec.channel::<NamedValues>(
+//!     topics::TORQUE_APPLIED,
+//!     NamedValuesLayout::torques(&["knee_motor"])?,
+//! )?;
+//! rec.attach("robot.urdf", "application/xml", b"<robot name=\"r\"/>")?;
+//! for k in 1..=1000 {
+//!     let t = k as f64 * 1e-3;
+//!     rec.write(&state, t, StateSample { q: &[0.9, 0.1], v: &[0.0, 0.0] })?;
+//!     rec.write(&torque, t, &[1.5])?;
+//! }
+//! rec.finish()?;
+//! # Ok(())
+//! # }
+//! ```
 //!
 //! Standard topics are in [`topics`]. The message kinds and their schemas are in [`message`].
 //! This module depends on nothing else in the crate.
