@@ -7,7 +7,9 @@
 //! `inline/*`: everything on the calling thread, per codec. `background/*`: the default writer
 //! thread; each step also spins for 30 µs of stand-in physics (the writer thread would otherwise
 //! be the bottleneck of an empty loop), so the recorder's cost to the loop is
-//! `background/zstd3_30us - spin_30us`.
+//! `background/zstd1_30us - spin_30us` (the default options). On a loaded machine that includes
+//! the time the writer thread takes from the loop's core; `background/none_30us` shows the part
+//! that is handing over alone.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -38,7 +40,8 @@ fn bench_step(c: &mut Criterion) {
         ("inline/zstd1", Compression::Zstd, 1, false),
         ("inline/lz4", Compression::Lz4, 0, false),
         ("inline/none", Compression::None, 0, false),
-        ("background/zstd3_30us", Compression::Zstd, 0, true),
+        ("background/zstd1_30us", Compression::Zstd, 1, true),
+        ("background/none_30us", Compression::None, 0, true),
     ];
     for (label, compression, level, background) in cases {
         let options = RecorderOptions {
