@@ -3,6 +3,8 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod inspect;
+mod run;
 mod validate;
 
 /// Model-based control of dynamic robots through contact.
@@ -20,6 +22,11 @@ enum Command {
         /// Files or folders (default: robots/ tasks/ gains/).
         paths: Vec<std::path::PathBuf>,
     },
+    /// Run a task in the simulator and write runs/<task>-<UTC stamp>/.
+    Run(run::RunArgs),
+    /// Print model quantities (for cross-checking against other libraries).
+    #[command(subcommand)]
+    Inspect(inspect::InspectCommand),
 }
 
 /// Entry point used by `src/main.rs`.
@@ -27,5 +34,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
         Command::Validate { paths } => validate::run(paths),
+        Command::Run(args) => run::run(args),
+        Command::Inspect(cmd) => inspect::run(cmd),
     }
 }

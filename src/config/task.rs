@@ -92,21 +92,23 @@ pub struct WorldConfig {
     /// Fixed boxes.
     #[serde(default)]
     pub boxes: Vec<WorldBox>,
-    /// Contact normal stiffness, N/m, > 0 (default 2e5: about 0.4 mm of penetration per toe
-    /// for a standing Cassie; contact-sim.md §3.10).
+    /// Contact normal stiffness, N/m, > 0 (default 1e6: about 0.1 mm of penetration per toe
+    /// for a standing Cassie and under 2 mm at a 1 m/s landing; contact-sim.md §3.10).
     #[serde(default = "default_stiffness")]
     pub contact_stiffness: f64,
-    /// Contact dissipation time constant τ_d, s, >= 0 (default 0.01; contact-sim.md §3.3).
+    /// Contact dissipation time constant τ_d, s, >= 0 (default 0.002: small, because a SAP
+    /// contact brakes an approaching body from (δt + τ_d)·|v_n| above the surface;
+    /// contact-sim.md §3.3).
     #[serde(default = "default_dissipation")]
     pub contact_dissipation: f64,
 }
 
 fn default_stiffness() -> f64 {
-    2e5
+    1e6
 }
 
 fn default_dissipation() -> f64 {
-    0.01
+    0.002
 }
 
 fn yes() -> bool {
@@ -405,7 +407,10 @@ fn check_plain_fields(t: &TaskConfig, c: &mut Checker) {
     }
     c.positive(kp!["world", "mu"], t.world.mu);
     c.positive(kp!["world", "contact_stiffness"], t.world.contact_stiffness);
-    c.non_negative(kp!["world", "contact_dissipation"], t.world.contact_dissipation);
+    c.non_negative(
+        kp!["world", "contact_dissipation"],
+        t.world.contact_dissipation,
+    );
     let boxes = kp!["world", "boxes"];
     c.unique(
         &boxes,

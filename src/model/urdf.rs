@@ -115,7 +115,9 @@ impl Builder {
         inertia: Inertia,
         limits: JointLimits,
     ) -> usize {
-        self.push_named(name, joint_name, None, parent, joint, x_tree, inertia, limits)
+        self.push_named(
+            name, joint_name, None, parent, joint, x_tree, inertia, limits,
+        )
     }
 
     /// As `push_body`, with the (q, v) coordinate names of a one-dof joint given explicitly.

@@ -51,7 +51,9 @@ pub fn build(
     actuators: &[(String, String)],
 ) -> Result<Box<dyn Controller>, TaskError> {
     match task.task.controller.kind {
-        ControllerKind::None => Ok(Box::new(Passive { u: vec![0.0; actuators.len()] })),
+        ControllerKind::None => Ok(Box::new(Passive {
+            u: vec![0.0; actuators.len()],
+        })),
         ControllerKind::JointPd => {
             let pd = task.task.controller.joint_pd.as_ref().ok_or_else(|| {
                 TaskError::Setup("controller kind joint_pd without [controller.joint_pd]".into())
@@ -62,14 +64,19 @@ pub fn build(
                 let iq = q_names.iter().position(|n| n == joint);
                 let iv = v_names.iter().position(|n| *n == format!("{joint}dot"));
                 let (Some(iq), Some(iv)) = (iq, iv) else {
-                    return Err(TaskError::Setup(format!("actuated joint `{joint}` not in the plant")));
+                    return Err(TaskError::Setup(format!(
+                        "actuated joint `{joint}` not in the plant"
+                    )));
                 };
                 let kp = pd.kp.get(joint).unwrap_or(0.0);
                 let kd = pd.kd.get(joint).unwrap_or(0.0);
                 let target = targets.get(joint).copied().unwrap_or(0.0);
                 terms.push((iq, iv, kp, kd, target));
             }
-            Ok(Box::new(JointPd { u: vec![0.0; terms.len()], terms }))
+            Ok(Box::new(JointPd {
+                u: vec![0.0; terms.len()],
+                terms,
+            }))
         }
     }
 }

@@ -6,6 +6,7 @@
 //! (architecture.md: config → models → pipeline → plant → log).
 
 pub mod controller;
+pub mod logging;
 pub mod run;
 
 use crate::config::{self, LoadedTask, RobotConfig};
@@ -37,7 +38,10 @@ pub enum TaskError {
 }
 
 fn model_err(robot: &RobotConfig) -> impl Fn(model::ModelError) -> TaskError + '_ {
-    move |source| TaskError::Model { file: robot.source.display().to_string(), source }
+    move |source| TaskError::Model {
+        file: robot.source.display().to_string(),
+        source,
+    }
 }
 
 fn iso(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
@@ -57,10 +61,12 @@ pub fn build_model(robot: &RobotConfig) -> Result<Model, TaskError> {
     };
     let mut m = model::urdf::from_urdf_str(&robot.urdf_text, base).map_err(model_err(robot))?;
     for a in &robot.actuators {
-        m.set_armature(&a.joint, a.reflected()).map_err(model_err(robot))?;
+        m.set_armature(&a.joint, a.reflected())
+            .map_err(model_err(robot))?;
     }
     for f in &robot.frames {
-        m.add_frame(&f.name, &f.parent, iso(&f.xyz, &f.rpy)).map_err(model_err(robot))?;
+        m.add_frame(&f.name, &f.parent, iso(&f.xyz, &f.rpy))
+            .map_err(model_err(robot))?;
     }
     Ok(m)
 }
@@ -80,7 +86,10 @@ pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
     if t.world.ground {
         obstacles.push(Obstacle {
             name: "ground".into(),
-            shape: Shape::HalfSpace { p: Vector3::zeros(), n: Vector3::z() },
+            shape: Shape::HalfSpace {
+                p: Vector3::zeros(),
+                n: Vector3::z(),
+            },
             params: params(t.world.mu),
         });
     }
@@ -140,7 +149,11 @@ pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
         actuators.push(Actuator {
             name: a.name.clone(),
             v_idx: m.joint_v_index(&a.joint).map_err(&err)?,
-            motor: Motor { gear_ratio: a.gear_ratio, u_max: a.u_max, v_max: a.v_max },
+            motor: Motor {
+                gear_ratio: a.gear_ratio,
+                u_max: a.u_max,
+                v_max: a.v_max,
+            },
         });
     }
     Ok(World {
@@ -159,7 +172,10 @@ pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
 }
 
 /// Initial (q, v) of the simulated robot in the order of `m`'s coordinates.
-pub fn initial_state(task: &LoadedTask, m: &Model) -> Result<(DVector<f64>, DVector<f64>), TaskError> {
+pub fn initial_state(
+    task: &LoadedTask,
+    m: &Model,
+) -> Result<(DVector<f64>, DVector<f64>), TaskError> {
     let mut q = m.neutral();
     for (name, x) in task.initial_configuration() {
         let i = m.q_index(&name).map_err(model_err(&task.robot))?;
@@ -186,22 +202,35 @@ pub struct CoordinateMap {
 impl CoordinateMap {
     /// The map from coordinates named `plant_q`, `plant_v` to those of `to`.
     pub fn new(plant_q: &[String], plant_v: &[String], to: &Model) -> Result<Self, TaskError> {
-        let find = |names: &[String], want: &[String], kind: &str| -> Result<Vec<usize>, TaskError> {
-            let missing: Vec<&String> = want.iter().filter(|w| !names.contains(w)).collect();
-            if !missing.is_empty() {
-                return Err(TaskError::Setup(format!(
+        let find =
+            |names: &[String], want: &[String], kind: &str| -> Result<Vec<usize>, TaskError> {
+                let missing: Vec<&String> = want.iter().filter(|w| !names.contains(w)).collect();
+                if !missing.is_empty() {
+                    return Err(TaskError::Setup(format!(
                     "the plant has no {kind} coordinate(s) {} that the controller model `{}` needs",
                     missing.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", "),
                     to.name
                 )));
-            }
-            Ok(want.iter().filter_map(|w| names.iter().position(|n| n == w)).collect())
-        };
-        Ok(Self { q_from: find(plant_q, &to.q_names, "position")?, v_from: find(plant_v, &to.v_names, "velocity")? })
+                }
+                Ok(want
+                    .iter()
+                    .filter_map(|w| names.iter().position(|n| n == w))
+                    .collect())
+            };
+        Ok(Self {
+            q_from: find(plant_q, &to.q_names, "position")?,
+            v_from: find(plant_v, &to.v_names, "velocity")?,
+        })
     }
 
     /// Writes the controller's (q, v) from the plant's.
-    pub fn apply(&self, q: &DVector<f64>, v: &DVector<f64>, q_out: &mut DVector<f64>, v_out: &mut DVector<f64>) {
+    pub fn apply(
+        &self,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        q_out: &mut DVector<f64>,
+        v_out: &mut DVector<f64>,
+    ) {
         for (k, &i) in self.q_from.iter().enumerate() {
             q_out[k] = q[i];
         }

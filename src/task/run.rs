@@ -99,7 +99,12 @@ pub fn utc_stamp() -> String {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z", rem / 3600, (rem % 3600) / 60, rem % 60)
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z",
+        rem / 3600,
+        (rem % 3600) / 60,
+        rem % 60
+    )
 }
 
 /// Per-step observer used by the loop (progress bars, logging).
@@ -129,7 +134,11 @@ pub fn simulate(
         .collect();
     let mut ctrl = controller::build(task, &world.model.q_names, &world.model.v_names, &actuators)?;
     let dt = world.dt;
-    let floating = world.model.bodies.iter().position(|b| b.joint == JointKind::Floating);
+    let floating = world
+        .model
+        .bodies
+        .iter()
+        .position(|b| b.joint == JointKind::Floating);
     let npoints = world.points.len();
     let mut sim = Simulator::new(world, q0, v0).map_err(|e| TaskError::Setup(e.to_string()))?;
     let duration = opts.duration.unwrap_or(task.task.duration);
@@ -165,7 +174,8 @@ pub fn simulate(
     for k in 0..n_steps {
         if INTERRUPT.load(Ordering::Relaxed) {
             s.ending = Ending::Interrupted;
-            s.faults.push(format!("interrupted at t = {:.3} s", sim.time()));
+            s.faults
+                .push(format!("interrupted at t = {:.3} s", sim.time()));
             break;
         }
         if k % control_every == 0 {
@@ -219,7 +229,8 @@ pub fn simulate(
         observer.on_step(&sim, &commanded);
         if !sim.q().iter().chain(sim.v().iter()).all(|x| x.is_finite()) {
             s.ending = Ending::Fault;
-            s.faults.push(format!("non-finite state at t = {:.4} s", sim.time()));
+            s.faults
+                .push(format!("non-finite state at t = {:.4} s", sim.time()));
             break;
         }
     }
@@ -228,9 +239,17 @@ pub fn simulate(
     s.duration = sim.time();
     s.wall_time = wall;
     s.real_time_factor = if wall > 0.0 { s.duration / wall } else { 0.0 };
-    s.step_time_us = if s.steps > 0 { wall / s.steps as f64 * 1e6 } else { 0.0 };
+    s.step_time_us = if s.steps > 0 {
+        wall / s.steps as f64 * 1e6
+    } else {
+        0.0
+    };
     s.nonconverged_steps = sim.nonconverged_steps();
-    s.newton_iterations_mean = if s.steps > 0 { iters_total as f64 / s.steps as f64 } else { 0.0 };
+    s.newton_iterations_mean = if s.steps > 0 {
+        iters_total as f64 / s.steps as f64
+    } else {
+        0.0
+    };
     s.max_contact_slip = slip.iter().copied().fold(0.0, f64::max);
     Ok((s, sim))
 }

@@ -1,0 +1,226 @@
+//! The run's MCAP log: which simulator signals go on which channel (ecosystem.md §2.5).
+//!
+//! `/time`, `/state` (q, v by coordinate name), `/torque/commanded`, `/torque/applied` (by
+//! actuator name), `/contacts` (one entry per robot contact point: total force, position,
+//! normal, signed distance, active flag), `/tf` (`foxglove.FrameTransforms`, world → every URDF
+//! link, every 10 ms), `/joint_states`, `/events` (`foxglove.Log`) and `/robot_description`
+//! (the URDF, also attached), so Foxglove's 3D panel shows the moving robot.
+
+use super::run::Observer;
+use crate::log::{
+    topics, Channel, ContactSample, Contacts, Description, Event, FrameTransforms, FramesLayout,
+    JointSample, JointStates, Level, Log, LogError, NamedValues, NamedValuesLayout, Names,
+    Recorder, RecorderOptions, RobotDescription, State, StateLayout, StateSample, Time, TimeSample,
+};
+use crate::model::jacobian;
+use crate::sim::Simulator;
+use nalgebra::{Isometry3, Vector3};
+use std::path::Path;
+
+/// Period of `/tf` and `/joint_states` (s).
+pub const TF_PERIOD: f64 = 0.01;
+
+/// Observer that records a simulation into an MCAP file.
+#[derive(Debug)]
+pub struct RunLogger {
+    rec: Option<Recorder>,
+    time: Channel<Time>,
+    state: Channel<State>,
+    cmd: Channel<NamedValues>,
+    applied: Channel<NamedValues>,
+    contacts: Channel<Contacts>,
+    tf: Channel<FrameTransforms>,
+    joints: Channel<JointStates>,
+    events: Channel<Log>,
+    link_frames: Vec<usize>,
+    joint_q: Vec<usize>,
+    joint_v: Vec<usize>,
+    samples: Vec<ContactSample>,
+    poses: Vec<Isometry3<f64>>,
+    buf_q: Vec<f64>,
+    buf_v: Vec<f64>,
+    /// First error, after which logging stops.
+    pub error: Option<String>,
+}
+
+impl RunLogger {
+    /// Creates `path` and registers the channels for `sim`'s world; `urdf` is the robot's URDF
+    /// text and `config` the resolved task TOML (both attached).
+    pub fn create(
+        path: &Path,
+        sim: &Simulator,
+        urdf: &str,
+        config: &str,
+    ) -> Result<Self, LogError> {
+        let w = sim.world();
+        let m = &w.model;
+        let mut rec = Recorder::create(path, RecorderOptions::default())?;
+        let time = rec.channel::<Time>(topics::TIME, ())?;
+        let state =
+            rec.channel::<State>(topics::STATE, StateLayout::new(&m.q_names, &m.v_names)?)?;
+        let names: Vec<&str> = w.actuators.iter().map(|a| a.name.as_str()).collect();
+        let cmd = rec.channel::<NamedValues>(
+            topics::TORQUE_COMMANDED,
+            NamedValuesLayout::torques(&names)?,
+        )?;
+        let applied = rec
+            .channel::<NamedValues>(topics::TORQUE_APPLIED, NamedValuesLayout::torques(&names)?)?;
+        let pnames: Vec<&str> = w.points.iter().map(|p| p.name.as_str()).collect();
+        let contacts = rec.channel::<Contacts>(topics::CONTACTS, Names::new(&pnames)?)?;
+        // Every URDF link frame (the first m.frames entries up to the added ones are links).
+        let link_frames: Vec<usize> = (0..m.frames.len())
+            .filter(|&f| urdf.contains(&format!("name=\"{}\"", m.frames[f].name)))
+            .collect();
+        let pairs: Vec<(&str, &str)> = link_frames
+            .iter()
+            .map(|&f| ("world", m.frames[f].name.as_str()))
+            .collect();
+        let tf = rec.channel_with_period::<FrameTransforms>(
+            topics::TF,
+            FramesLayout::new(&pairs)?,
+            TF_PERIOD,
+        )?;
+        let (mut jn, mut joint_q, mut joint_v) = (Vec::new(), Vec::new(), Vec::new());
+        for b in &m.bodies {
+            if b.joint.nv() == 1 {
+                jn.push(b.joint_name.as_str());
+                joint_q.push(b.q_idx);
+                joint_v.push(b.v_idx);
+            }
+        }
+        let joints = rec.channel_with_period::<JointStates>(
+            topics::JOINT_STATES,
+            Names::new(&jn)?,
+            TF_PERIOD,
+        )?;
+        let events = rec.channel::<Log>(topics::EVENTS, ())?;
+        let desc = rec.channel::<RobotDescription>(topics::ROBOT_DESCRIPTION, ())?;
+        rec.write(&desc, 0.0, Description::urdf(urdf))?;
+        rec.attach("robot.urdf", "application/xml", urdf.as_bytes())?;
+        rec.attach("resolved.toml", "application/toml", config.as_bytes())?;
+        let n = link_frames.len();
+        Ok(Self {
+            rec: Some(rec),
+            time,
+            state,
+            cmd,
+            applied,
+            contacts,
+            tf,
+            joints,
+            events,
+            samples: vec![
+                ContactSample {
+                    active: false,
+                    position: Vector3::zeros(),
+                    normal: Vector3::z(),
+                    force: Vector3::zeros(),
+                    distance: 0.0,
+                };
+                w.points.len()
+            ],
+            poses: vec![Isometry3::identity(); n],
+            buf_q: vec![0.0; joint_q.len()],
+            buf_v: vec![0.0; joint_v.len()],
+            link_frames,
+            joint_q,
+            joint_v,
+            error: None,
+        })
+    }
+
+    /// Writes an event at simulated time `t`.
+    pub fn event(&mut self, t: f64, level: Level, text: &str) {
+        if let Some(rec) = self.rec.as_mut() {
+            if let Err(e) = rec.write(&self.events, t, Event::new(level, "ctl.run", text)) {
+                self.error.get_or_insert(e.to_string());
+            }
+        }
+    }
+
+    fn record(&mut self, sim: &Simulator, commanded: &[f64]) -> Result<(), LogError> {
+        let Some(rec) = self.rec.as_mut() else {
+            return Ok(());
+        };
+        let t = Plant::time(sim);
+        let q = sim.q();
+        let v = sim.v();
+        rec.write(
+            &self.time,
+            t,
+            TimeSample {
+                step: sim.steps(),
+                wall: 0.0,
+            },
+        )?;
+        rec.write(
+            &self.state,
+            t,
+            StateSample {
+                q: q.as_slice(),
+                v: v.as_slice(),
+            },
+        )?;
+        rec.write(&self.cmd, t, commanded)?;
+        rec.write(&self.applied, t, sim.applied_torques())?;
+        let w = sim.world();
+        for s in &mut self.samples {
+            s.active = false;
+            s.force = Vector3::zeros();
+        }
+        for c in sim.contacts() {
+            if let Some(s) = self.samples.get_mut(c.source) {
+                s.active = true;
+                s.force += c.force;
+                s.position = c.position;
+                s.normal = c.normal;
+                s.distance = c.phi;
+            }
+        }
+        rec.write(&self.contacts, t, &self.samples)?;
+        if rec.due(&self.tf, t)? {
+            let d = sim.data();
+            for (k, &f) in self.link_frames.iter().enumerate() {
+                self.poses[k] = jacobian::frame_pose(&w.model, d, f);
+            }
+            rec.write(&self.tf, t, &self.poses)?;
+            for (k, (&iq, &iv)) in self.joint_q.iter().zip(&self.joint_v).enumerate() {
+                self.buf_q[k] = q[iq];
+                self.buf_v[k] = v[iv];
+            }
+            rec.write(
+                &self.joints,
+                t,
+                JointSample {
+                    position: &self.buf_q,
+                    velocity: Some(&self.buf_v),
+                    effort: None,
+                },
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Finishes the file; returns the first error seen, if any.
+    pub fn finish(&mut self) -> Option<String> {
+        if let Some(rec) = self.rec.take() {
+            if let Err(e) = rec.finish() {
+                self.error.get_or_insert(e.to_string());
+            }
+        }
+        self.error.clone()
+    }
+}
+
+use crate::plant::Plant;
+
+impl Observer for RunLogger {
+    fn on_step(&mut self, sim: &Simulator, commanded: &[f64]) {
+        if self.error.is_some() {
+            return;
+        }
+        if let Err(e) = self.record(sim, commanded) {
+            self.error = Some(e.to_string());
+        }
+    }
+}
