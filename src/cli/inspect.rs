@@ -8,6 +8,7 @@ use crate::model::{self, Data};
 use crate::task::build_model;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
+use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -148,10 +149,11 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
             "com": com.as_slice(), "frames": frames,
             "conventions": "q = [qw qx qy qz x y z, joints]; v = [world angular, world linear, joints]; jacobian rows [angular; linear], world-aligned, at the frame origin; bias = C(q, v) with gravity",
         });
-        println!("{}", serde_json::to_string_pretty(&out).unwrap_or_default());
-        return ExitCode::SUCCESS;
+        return emit(&(serde_json::to_string_pretty(&out).unwrap_or_default() + "\n"));
     }
-    println!(
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
         "robot {} ({}): nq = {}, nv = {}, mass {:.4} kg",
         cfg.name,
         robot.display(),
@@ -159,7 +161,8 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
         m.nv,
         m.total_mass()
     );
-    println!(
+    let _ = writeln!(
+        out,
         "q: {}",
         m.q_names
             .iter()
@@ -168,7 +171,8 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
             .collect::<Vec<_>>()
             .join(" ")
     );
-    println!(
+    let _ = writeln!(
+        out,
         "v: {}",
         m.v_names
             .iter()
@@ -177,19 +181,40 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
             .collect::<Vec<_>>()
             .join(" ")
     );
-    println!("centre of mass: [{:.6}, {:.6}, {:.6}]", com.x, com.y, com.z);
-    println!("mass matrix M (reflected inertia included):\n{mass:.6}");
-    println!("bias C(q, v) (gravity included): {:.6}", c.transpose());
-    println!("gravity g(q): {:.6}", g.transpose());
+    let _ = writeln!(
+        out,
+        "centre of mass: [{:.6}, {:.6}, {:.6}]",
+        com.x, com.y, com.z
+    );
+    let _ = writeln!(
+        out,
+        "mass matrix M (reflected inertia included):\n{mass:.6}"
+    );
+    let _ = writeln!(out, "bias C(q, v) (gravity included): {:.6}", c.transpose());
+    let _ = writeln!(out, "gravity g(q): {:.6}", g.transpose());
     for (fid, f) in m.frames.iter().enumerate() {
         let x = model::jacobian::frame_pose(&m, &d, fid);
         let p = x.translation.vector;
-        println!(
+        let _ =
+            writeln!(out,
             "frame {}: position [{:.6}, {:.6}, {:.6}] rotation (wxyz) [{:.6}, {:.6}, {:.6}, {:.6}]",
             f.name, p.x, p.y, p.z, x.rotation.w, x.rotation.i, x.rotation.j, x.rotation.k
         );
         model::jacobian::frame(&m, &d, fid, &mut jac, 0);
-        println!("  jacobian [angular; linear]:\n{jac:.6}");
+        let _ = writeln!(out, "  jacobian [angular; linear]:\n{jac:.6}");
     }
-    ExitCode::SUCCESS
+    emit(&out)
+}
+
+/// Writes `text` to stdout; a closed pipe (`| head`) is not an error.
+fn emit(text: &str) -> ExitCode {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: writing output: {e}");
+            ExitCode::from(2)
+        }
+    }
 }

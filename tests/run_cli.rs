@@ -1,0 +1,145 @@
+//! `ctl run` end to end through the binary: the run folder, `summary.json`, the MCAP log read
+//! back (channels, schemas, message counts, last time = end time, URDF attachment),
+//! bit-identical logs for the same task and seed, and clear errors for bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn ctl() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ctl"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn run_drop(out: &Path) -> PathBuf {
+    let o = ctl()
+        .args([
+            "run",
+            "tasks/cassie_drop.toml",
+            "--duration",
+            "0.25",
+            "--quiet",
+            "--out",
+        ])
+        .arg(out)
+        .output()
+        .expect("ctl runs");
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "exit {:?}\n{stdout}\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let dir = PathBuf::from(stdout.trim().lines().last().expect("prints the run folder"));
+    assert!(dir.starts_with(out), "{dir:?}");
+    dir
+}
+
+#[test]
+fn run_writes_a_reproducible_folder_with_a_readable_log() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = run_drop(tmp.path());
+    for f in [
+        "run.mcap",
+        "summary.json",
+        "resolved.toml",
+        "robot.toml",
+        "robot.urdf",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing in {dir:?}");
+    }
+    let name = dir.file_name().unwrap().to_string_lossy().to_string();
+    assert!(
+        name.starts_with("cassie_drop-20") && name.ends_with('Z'),
+        "{name}"
+    );
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["ending"], "completed");
+    assert_eq!(summary["steps"], 250);
+    assert!((summary["duration"].as_f64().unwrap() - 0.25).abs() < 1e-9);
+    assert!(summary["real_time_factor"].as_f64().unwrap() > 0.0);
+    // The resolved config reproduces the run: it parses and names the same duration.
+    let resolved: toml::Value =
+        toml::from_str(&std::fs::read_to_string(dir.join("resolved.toml")).unwrap()).unwrap();
+    assert_eq!(resolved["duration"].as_float(), Some(0.25));
+
+    let log = ctl::log::read_log(dir.join("run.mcap")).expect("log reads");
+    assert!(log.finished, "log not finished: {:?}", log.stopped);
+    let expect = [
+        ("/time", "ctl.Time"),
+        ("/state", "ctl.State"),
+        ("/torque/commanded", "ctl.Torques"),
+        ("/torque/applied", "ctl.Torques"),
+        ("/contacts", "ctl.Contacts"),
+        ("/tf", "foxglove.FrameTransforms"),
+        ("/joint_states", "foxglove.JointStates"),
+        ("/events", "foxglove.Log"),
+        ("/robot_description", "foxglove.RobotDescription"),
+    ];
+    for (topic, schema) in expect {
+        let ch = log
+            .channel(topic)
+            .unwrap_or_else(|| panic!("no channel {topic}"));
+        assert_eq!(ch.schema_name, schema, "{topic}");
+    }
+    assert_eq!(log.channel("/state").unwrap().message_count, 250);
+    assert_eq!(log.channel("/tf").unwrap().message_count, 26); // t = 1 ms, then every 10 ms
+    assert_eq!(
+        log.channel("/state").unwrap().last_log_time,
+        Some(250_000_000)
+    );
+    assert!(log.attachments.iter().any(|a| a.name == "robot.urdf"));
+    // The state message carries named coordinates.
+    let msgs = ctl::log::read_messages(dir.join("run.mcap"), "/state").unwrap();
+    let last = &msgs.last().unwrap().value;
+    assert!(last["q"]["base_z"].as_f64().unwrap() > 0.8);
+    assert!(last["v"]["knee_leftdot"].is_number());
+}
+
+#[test]
+fn same_task_and_seed_give_a_bit_identical_log() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = run_drop(tmp.path());
+    let b = run_drop(tmp.path());
+    assert_ne!(a, b);
+    let (la, lb) = (
+        std::fs::read(a.join("run.mcap")).unwrap(),
+        std::fs::read(b.join("run.mcap")).unwrap(),
+    );
+    assert!(la == lb, "logs differ ({} vs {} bytes)", la.len(), lb.len());
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = ctl()
+        .args(["run", "tasks/no_such_task.toml", "--out"])
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no_such_task.toml"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+
+    let o = ctl()
+        .args([
+            "run",
+            "tasks/cassie_drop.toml",
+            "--set",
+            "world.mu=-1",
+            "--out",
+        ])
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("mu"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // Nothing was run, so no run folder.
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+}
