@@ -99,6 +99,7 @@ pub struct Simulator {
     a_mat: DMatrix<f64>,
     tau: DVector<f64>,
     v_star: DVector<f64>,
+    v_mid: DVector<f64>,
     jrow: DMatrix<f64>,
     jb: DMatrix<f64>,
     jc: DMatrix<f64>,
@@ -167,6 +168,7 @@ impl Simulator {
             a_mat: DMatrix::zeros(nv, nv),
             tau: DVector::zeros(nv),
             v_star: DVector::zeros(nv),
+            v_mid: DVector::zeros(nv),
             jrow: DMatrix::zeros(1, nv),
             jb: DMatrix::zeros(3, nv),
             jc: DMatrix::zeros(3, nv),
@@ -349,10 +351,11 @@ impl Simulator {
         }
         self.v_star *= dt;
         self.v_star += &self.v;
-        let c0 = self.data.tau.clone();
-        let v_mid = (&self.v + &self.v_star) * 0.5;
-        model::rnea::rnea_at(m, &mut self.data, &v_mid, None, true);
-        self.tau += &c0;
+        self.tau += &self.data.tau; // back to τ without the bias C(q⁰, v⁰)
+        self.v_mid.copy_from(&self.v);
+        self.v_mid += &self.v_star;
+        self.v_mid *= 0.5;
+        model::rnea::rnea_at(m, &mut self.data, &self.v_mid, None, true);
         self.tau -= &self.data.tau;
         self.v_star.copy_from(&self.tau);
         match &chol {
@@ -449,15 +452,12 @@ impl Simulator {
                 self.jc.set_row(r, &row);
             }
             let t2_zero = self.jc.row(1).amax() < 1e-12;
-            let jmat = if t2_zero {
+            if t2_zero {
                 c.rows = 2;
-                let mut j2 = DMatrix::zeros(2, nv);
-                j2.set_row(0, &self.jc.row(0));
-                j2.set_row(1, &self.jc.row(2));
-                j2
-            } else {
-                self.jc.clone()
-            };
+                let n_row = self.jc.row(2).into_owned();
+                self.jc.set_row(1, &n_row);
+            }
+            let jmat = self.jc.rows(0, c.rows);
             let id = match params.law {
                 ContactLaw::Cone => self.problem.add_constraint(
                     FrictionCone::new(c.phi, params.stiffness, params.dissipation, friction),
