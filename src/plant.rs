@@ -1,6 +1,6 @@
 //! The seam between a controller pipeline and the world (architecture.md, "Plant").
 //!
-//! Implemented by the simulator ([`crate::sim::Simulator`]) and, later, the hardware endpoint.
+//! Implemented by the simulator (the simulator (`sim::Simulator`)) and, later, the hardware endpoint.
 //! A pipeline sees only [`Observation`]s and sends torque commands; it cannot tell the two apart
 //! except through timing.
 
