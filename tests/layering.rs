@@ -14,8 +14,18 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
         ("control", &["model", "plant"][..]),
         ("config", &[][..]),
         ("endpoint", &["plant", "log"][..]),
-        ("task", &["config", "model", "sim", "plant", "log", "control", "endpoint"][..]),
-        ("cli", &["config", "model", "sim", "plant", "log", "control", "task", "endpoint"][..]),
+        (
+            "task",
+            &[
+                "config", "model", "sim", "plant", "log", "control", "endpoint",
+            ][..],
+        ),
+        (
+            "cli",
+            &[
+                "config", "model", "sim", "plant", "log", "control", "task", "endpoint",
+            ][..],
+        ),
     ])
 }
 
@@ -39,13 +49,22 @@ fn no_module_imports_a_higher_layer() {
     let mut bad = Vec::new();
     for f in files {
         let rel = f.strip_prefix(&src).unwrap();
-        let top = rel.components().next().unwrap().as_os_str().to_string_lossy().to_string();
+        let top = rel
+            .components()
+            .next()
+            .unwrap()
+            .as_os_str()
+            .to_string_lossy()
+            .to_string();
         let top = top.trim_end_matches(".rs").to_string();
         if top == "lib" || top == "main" {
             continue;
         }
         let Some(ok) = table.get(top.as_str()) else {
-            bad.push(format!("{}: module `{top}` is not in the layering table", rel.display()));
+            bad.push(format!(
+                "{}: module `{top}` is not in the layering table",
+                rel.display()
+            ));
             continue;
         };
         let text = std::fs::read_to_string(&f).unwrap();
@@ -53,9 +72,17 @@ fn no_module_imports_a_higher_layer() {
             let mut rest = line;
             while let Some(i) = rest.find("crate::") {
                 let after = &rest[i + 7..];
-                let name: String = after.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
-                if name != top && !ok.contains(&name.as_str()) && table.contains_key(name.as_str()) {
-                    bad.push(format!("{}:{}: `{top}` uses `crate::{name}`", rel.display(), n + 1));
+                let name: String = after
+                    .chars()
+                    .take_while(|c| c.is_alphanumeric() || *c == '_')
+                    .collect();
+                if name != top && !ok.contains(&name.as_str()) && table.contains_key(name.as_str())
+                {
+                    bad.push(format!(
+                        "{}:{}: `{top}` uses `crate::{name}`",
+                        rel.display(),
+                        n + 1
+                    ));
                 }
                 rest = &after[name.len()..];
             }

@@ -43,7 +43,7 @@ impl Observer for Progress {
             l.on_step(sim, commanded);
         }
         if let Some(b) = &self.bar {
-            if sim.steps() % self.every == 0 {
+            if sim.steps().is_multiple_of(self.every) {
                 b.set_position(sim.steps());
             }
         }

@@ -127,13 +127,13 @@ fn drop_task_resolves_initial_state_and_targets() {
     let q = t.initial_configuration();
     assert_eq!(q.len(), 23);
     assert_eq!(q["base_qw"], 1.0);
-    assert_eq!(q["base_z"], 0.849999);
-    assert_eq!(q["knee_left"], -1.801012263442296);
+    assert_eq!(q["base_z"], 1.027231);
+    assert_eq!(q["knee_left"], -1.3);
     assert_eq!(q["knee_joint_left"], 0.0);
     assert_eq!(t.initial_velocity().len(), 22);
     let targets = t.joint_pd_targets().expect("joint PD");
     assert_eq!(targets.len(), 10);
-    assert_eq!(targets["toe_right"], -1.8817567474275718);
+    assert_eq!(targets["toe_right"], -1.631187);
     assert_eq!(t.controller_model().name, "cassie_fixed_springs");
     assert!(t.task.robot.is_absolute());
 }

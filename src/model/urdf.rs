@@ -105,6 +105,7 @@ struct Builder {
 }
 
 impl Builder {
+    #[allow(clippy::too_many_arguments)]
     fn push_body(
         &mut self,
         name: &str,
