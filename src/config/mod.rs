@@ -40,8 +40,8 @@ pub use robot::{
     QUATERNION_NORM_TOLERANCE,
 };
 pub use task::{
-    ControllerConfig, ControllerKind, InitialState, JointPdConfig, LoadedTask, SimSettings,
-    TaskConfig, WorldBox, WorldConfig,
+    ControllerConfig, ControllerKind, InitialState, JointPdConfig, LoadedTask, OscControllerConfig,
+    SimSettings, TaskConfig, WorldBox, WorldConfig,
 };
 pub use validate::{validate_path, validate_paths, FileReport, Report};
 pub use values::{Diag, PerJoint};

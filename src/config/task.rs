@@ -175,6 +175,9 @@ pub enum ControllerKind {
     None,
     /// Joint PD to a target pose (`[controller.joint_pd]`).
     JointPd,
+    /// Operational space controller (`[controller.osc]`, objectives and weights from the gains
+    /// file).
+    Osc,
 }
 
 /// The controller section.
@@ -187,6 +190,41 @@ pub struct ControllerConfig {
     /// Settings of the joint PD controller.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub joint_pd: Option<JointPdConfig>,
+    /// Settings of the operational space controller.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub osc: Option<OscControllerConfig>,
+}
+
+/// The OSC of a task: which of the gains file's objectives and which contact points are
+/// active, and how the references are made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OscControllerConfig {
+    /// Names of `[[osc.objectives]]` of the gains file to track.
+    pub objectives: Vec<String>,
+    /// Contact points (robot `[[contacts]]` names) held in no-slip contact.
+    #[serde(default)]
+    pub contacts: Vec<String>,
+    /// Controller rate, Hz, > 0 (default 1000).
+    #[serde(default = "default_rate")]
+    pub rate: f64,
+    /// References: `"hold"` holds every objective's output at its value in the initial state.
+    #[serde(default = "default_reference")]
+    pub reference: String,
+    /// Override of the gains file's `W_λ` (contact-force regularisation), >= 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub w_lambda: Option<f64>,
+    /// Override of the gains file's soft no-slip weight, >= 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub w_soft_constraint: Option<f64>,
+}
+
+fn default_rate() -> f64 {
+    1000.0
+}
+
+fn default_reference() -> String {
+    "hold".into()
 }
 
 /// Joint PD on the actuated joints: u = kp (q_target − q) − kd q̇, clipped to the actuator limits.
@@ -485,6 +523,43 @@ fn check_initial(init: &InitialState, robot: &RobotConfig, c: &mut Checker) {
 }
 
 fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checker) {
+    if let Some(osc) = &ctrl.osc {
+        let p = kp!["controller", "osc"];
+        c.positive(p.join("rate"), osc.rate);
+        if let Some(w) = osc.w_lambda {
+            c.non_negative(p.join("w_lambda"), w);
+        }
+        if let Some(w) = osc.w_soft_constraint {
+            c.non_negative(p.join("w_soft_constraint"), w);
+        }
+        let names: Vec<&str> = model.contacts.iter().map(|x| x.name.as_str()).collect();
+        for (i, name) in osc.contacts.iter().enumerate() {
+            c.known_name(
+                p.join("contacts").join(i),
+                At::Value,
+                name,
+                names.iter().copied(),
+                (
+                    "contact point",
+                    &format!("a [[contacts]] name of robot `{}`", model.name),
+                ),
+            );
+        }
+        if osc.reference != "hold" {
+            c.value(
+                p.join("reference"),
+                format!("unknown reference `{}`", osc.reference),
+                "\"hold\"",
+            );
+        }
+    }
+    if ctrl.kind == ControllerKind::Osc && ctrl.osc.is_none() {
+        c.value(
+            kp!["controller", "kind"],
+            "kind = \"osc\" but there is no [controller.osc] section",
+            "[controller.osc] with objectives and contacts",
+        );
+    }
     let Some(pd) = &ctrl.joint_pd else { return };
     let p = kp!["controller", "joint_pd"];
     let actuated = &model.names.actuated;

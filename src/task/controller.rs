@@ -8,7 +8,7 @@ use crate::plant::Observation;
 
 /// A controller: one tick maps the measured state to a torque command (one entry per plant
 /// actuator, N m).
-pub trait Controller {
+pub trait Controller: std::fmt::Debug {
     /// Computes the command for `obs`.
     fn tick(&mut self, obs: &Observation) -> &[f64];
 }
@@ -77,6 +77,10 @@ pub fn build(
                 u: vec![0.0; terms.len()],
                 terms,
             }))
+        }
+        ControllerKind::Osc => {
+            let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
+            Ok(Box::new(super::osc::build(task, q_names, v_names, &names)?))
         }
     }
 }

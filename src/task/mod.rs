@@ -7,6 +7,7 @@
 
 pub mod controller;
 pub mod logging;
+pub mod osc;
 pub mod run;
 
 use crate::config::{self, LoadedTask, RobotConfig};

@@ -1,0 +1,69 @@
+//! Assembly of the OSC quadratic program, Diss. (3.18)-(3.25).
+//!
+//! Decision variables `x = [v̇ (nv), u (nu), λ_c (contact forces, 3 or 2 per active point),
+//! λ_h (one per holonomic constraint), ε (no-slip slack, optional)]`. Cost (3.18):
+//! `Σ_i ‖ÿ_cmd,i - J_i v̇ - J̇_i v‖²_{W_i} + ‖u‖²_{W_u} + ‖v̇‖²_{W_acc} + ‖λ - λ_des‖²_{W_λ}
+//! + w_soft ‖ε‖²`, written as `½ xᵀ P x + qᵀ x` (all terms halved alike). Equalities: dynamics
+//! (3.19) `M v̇ + C = B u + J_cᵀ λ_c + J_hᵀ λ_h`, holonomic (3.20) `J_h v̇ + J̇_h v = 0`, no-slip
+//! (3.21) `J_c v̇ + J̇_c v = ε` (ε ≡ 0 unless soft). Inequalities: friction pyramid
+//! (3.22)-(3.24) in world axes (`|λ_t| ≤ μ λ_n`, `λ_n ≥ 0`) and input bounds (3.25).
+
+use nalgebra::{DMatrix, DVector};
+
+/// A dense QP `min ½ xᵀ P x + qᵀ x` s.t. `A_eq x = b_eq`, `l ≤ A_in x ≤ u`.
+#[derive(Debug, Clone, Default)]
+pub struct QpData {
+    /// Hessian (n × n).
+    pub p: DMatrix<f64>,
+    /// Linear term (n).
+    pub q: DVector<f64>,
+    /// Equality matrix (m_eq × n).
+    pub a_eq: DMatrix<f64>,
+    /// Equality right-hand side.
+    pub b_eq: DVector<f64>,
+    /// Inequality matrix (m_in × n).
+    pub a_in: DMatrix<f64>,
+    /// Inequality lower bounds (`-inf` allowed).
+    pub l_in: DVector<f64>,
+    /// Inequality upper bounds (`+inf` allowed).
+    pub u_in: DVector<f64>,
+}
+
+impl QpData {
+    /// Resizes (zeroing) to `n` variables, `m_eq` equalities and `m_in` inequalities.
+    pub fn resize(&mut self, n: usize, m_eq: usize, m_in: usize) {
+        if self.p.nrows() != n || self.a_eq.nrows() != m_eq || self.a_in.nrows() != m_in {
+            self.p = DMatrix::zeros(n, n);
+            self.q = DVector::zeros(n);
+            self.a_eq = DMatrix::zeros(m_eq, n);
+            self.b_eq = DVector::zeros(m_eq);
+            self.a_in = DMatrix::zeros(m_in, n);
+            self.l_in = DVector::zeros(m_in);
+            self.u_in = DVector::zeros(m_in);
+        } else {
+            self.p.fill(0.0);
+            self.q.fill(0.0);
+            self.a_eq.fill(0.0);
+            self.b_eq.fill(0.0);
+            self.a_in.fill(0.0);
+            self.l_in.fill(0.0);
+            self.u_in.fill(0.0);
+        }
+    }
+
+    /// Objective value at `x`.
+    pub fn objective(&self, x: &DVector<f64>) -> f64 {
+        0.5 * x.dot(&(&self.p * x)) + self.q.dot(x)
+    }
+
+    /// Largest violation of the constraints at `x`.
+    pub fn violation(&self, x: &DVector<f64>) -> f64 {
+        let eq = (&self.a_eq * x - &self.b_eq).amax();
+        let ax = &self.a_in * x;
+        let mut worst = eq;
+        for i in 0..ax.len() {
+            worst = worst.max(self.l_in[i] - ax[i]).max(ax[i] - self.u_in[i]);
+        }
+        worst.max(0.0)
+    }
+}

@@ -1,0 +1,258 @@
+//! The OSC as a task controller: builds [`Osc`] from the controller robot file, the gains file
+//! (objectives, weights, Tables 4.6-4.9) and `[controller.osc]`, maps the plant's measured state
+//! to the controller's model by coordinate name (Cassie: springs dropped), and maps torques back
+//! to the plant's actuators by name.
+
+use super::controller::Controller;
+use super::{build_model, CoordinateMap, TaskError};
+use crate::config::{LoadedTask, ObjectiveKind as CfgKind};
+use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
+use crate::control::osc::{clarabel, Osc, OscActuator, OscSettings, OscStatus, TickInput};
+use crate::model::constraints::{BodyPoint, Distance};
+use crate::model::{jacobian, Model};
+use crate::plant::Observation;
+use nalgebra::{DVector, Matrix3, UnitQuaternion, Vector3};
+
+/// The OSC controller of a task.
+#[derive(Debug)]
+pub struct OscController {
+    osc: Osc,
+    map: CoordinateMap,
+    q: DVector<f64>,
+    v: DVector<f64>,
+    input: TickInput,
+    /// For each plant actuator, the OSC actuator index.
+    to_plant: Vec<Option<usize>>,
+    u: Vec<f64>,
+    /// Ticks whose QP failed (previous torques held).
+    pub failures: u64,
+    /// Status of the last tick.
+    pub status: Option<OscStatus>,
+    held: bool,
+}
+
+fn v3(a: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(a[0], a[1], a[2])
+}
+
+/// Builds the OSC controller of `task` for a plant with coordinates `q_names`, `v_names` and
+/// actuators `actuators` (plant order, names).
+pub fn build(
+    task: &LoadedTask,
+    q_names: &[String],
+    v_names: &[String],
+    actuators: &[String],
+) -> Result<OscController, TaskError> {
+    let setup = |s: String| TaskError::Setup(s);
+    let cfg = task
+        .task
+        .controller
+        .osc
+        .as_ref()
+        .ok_or_else(|| setup("no [controller.osc]".into()))?;
+    let gains = task
+        .gains
+        .as_ref()
+        .ok_or_else(|| setup("kind = \"osc\" needs a `gains` file".into()))?;
+    let g = gains
+        .osc
+        .as_ref()
+        .ok_or_else(|| setup("the gains file has no [osc] section".into()))?;
+    let robot = task.controller_model();
+    let m: Model = build_model(robot)?;
+    let merr =
+        |e: crate::model::ModelError| TaskError::Setup(format!("{}: {e}", robot.source.display()));
+    let mut objectives = Vec::new();
+    for name in &cfg.objectives {
+        let o = g.objectives.iter().find(|o| &o.name == name).ok_or_else(|| {
+            setup(format!(
+                "controller.osc.objectives: `{name}` is not an objective of the gains file (known: {})",
+                g.objectives.iter().map(|o| o.name.as_str()).collect::<Vec<_>>().join(", ")
+            ))
+        })?;
+        let frame = || {
+            o.frame
+                .clone()
+                .ok_or_else(|| setup(format!("objective `{name}` has no frame")))
+        };
+        let kind = match o.kind {
+            CfgKind::Translational => {
+                let p = o.point.map(|p| v3(&p)).unwrap_or_else(Vector3::zeros);
+                let point = BodyPoint::new(&m, &frame()?, &p).map_err(merr)?;
+                let relative_to =
+                    match &o.relative_to {
+                        Some(r) if r == crate::config::STANCE_FOOT => return Err(setup(format!(
+                            "objective `{name}`: relative to the stance foot needs the running FSM"
+                        ))),
+                        Some(r) => Some(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?),
+                        None => None,
+                    };
+                ObjectiveKind::Translational { point, relative_to }
+            }
+            CfgKind::Rotational => {
+                let f = m.frame_id(&frame()?).map_err(merr)?;
+                let fr = &m.frames[f];
+                ObjectiveKind::Rotational {
+                    body: fr.body,
+                    r_bf: fr.x_bf.rotation.to_rotation_matrix().into_inner(),
+                }
+            }
+            CfgKind::Joint => {
+                let mut coords = Vec::new();
+                for j in &o.joints {
+                    let b = m.joint_body(j).map_err(merr)?;
+                    coords.push((m.bodies[b].q_idx, m.bodies[b].v_idx));
+                }
+                ObjectiveKind::Joint { coords }
+            }
+            CfgKind::Com => ObjectiveKind::Com,
+        };
+        let dim = match &kind {
+            ObjectiveKind::Joint { coords } => coords.len(),
+            _ => 3,
+        };
+        let ex = |d: &crate::config::Diag, what: &str| {
+            d.expand(dim)
+                .map(DVector::from_vec)
+                .ok_or_else(|| setup(format!("objective `{name}`: {what} has the wrong length")))
+        };
+        objectives.push(Objective {
+            name: name.clone(),
+            kind,
+            w: ex(&o.w, "w")?,
+            kp: ex(&o.kp, "kp")?,
+            kd: ex(&o.kd, "kd")?,
+            yaw_frame: None,
+        });
+    }
+    let mut contacts = Vec::new();
+    for name in &cfg.contacts {
+        let c = robot
+            .contacts
+            .iter()
+            .find(|c| &c.name == name)
+            .ok_or_else(|| setup(format!("unknown contact `{name}`")))?;
+        contacts.push(BodyPoint::new(&m, &c.frame, &v3(&c.point)).map_err(merr)?);
+    }
+    let mut holonomic = Vec::new();
+    for l in &robot.loop_closures {
+        holonomic.push(Distance {
+            a: BodyPoint::new(&m, &l.frame_a, &v3(&l.point_a)).map_err(merr)?,
+            b: BodyPoint::new(&m, &l.frame_b, &v3(&l.point_b)).map_err(merr)?,
+            length: l.length,
+        });
+    }
+    let mut osc_acts = Vec::new();
+    for a in &robot.actuators {
+        osc_acts.push(OscActuator {
+            v_idx: m.joint_v_index(&a.joint).map_err(merr)?,
+            u_min: a.torque_min(),
+            u_max: a.u_max,
+        });
+    }
+    let to_plant = actuators
+        .iter()
+        .map(|n| robot.actuators.iter().position(|a| &a.name == n))
+        .collect();
+    let settings = OscSettings {
+        w_input: g.w_input.unwrap_or(1e-6),
+        w_accel: DVector::from_element(m.nv, g.w_accel.unwrap_or(1e-4)),
+        w_lambda: cfg.w_lambda.or(g.w_lambda).unwrap_or(1e-1),
+        mu: g.mu,
+        w_soft_constraint: cfg.w_soft_constraint.or(g.w_soft_constraint),
+    };
+    let map = CoordinateMap::new(q_names, v_names, &m)?;
+    let (nq, nv, nobj, nc) = (m.nq, m.nv, objectives.len(), contacts.len());
+    let input = TickInput {
+        references: vec![None; nobj],
+        weight_scale: vec![1.0; nobj],
+        kd_scale: vec![1.0; nobj],
+        vel_err: vec![None; nobj],
+        contacts_active: vec![true; nc],
+        lambda_des: vec![],
+    };
+    Ok(OscController {
+        osc: Osc::new(m, settings, objectives, contacts, holonomic, osc_acts),
+        map,
+        q: DVector::zeros(nq),
+        v: DVector::zeros(nv),
+        input,
+        u: vec![0.0; actuators.len()],
+        to_plant,
+        failures: 0,
+        status: None,
+        held: false,
+    })
+}
+
+impl OscController {
+    /// The OSC inside.
+    pub fn osc(&self) -> &Osc {
+        &self.osc
+    }
+
+    /// Freezes every objective's reference at its output in the current state ("hold").
+    fn hold_references(&mut self) {
+        let d = self.osc.data();
+        let m = &self.osc.model;
+        for (k, o) in self.osc.objectives.iter().enumerate() {
+            let dim = o.dim();
+            let y = match &o.kind {
+                ObjectiveKind::Translational { point, relative_to } => {
+                    let mut p = point.position(d);
+                    if let Some(r) = relative_to {
+                        p -= r.position(d);
+                    }
+                    DVector::from_column_slice(p.as_slice())
+                }
+                ObjectiveKind::Rotational { body, r_bf } => {
+                    let r: Matrix3<f64> = jacobian::body_rotation(d, *body) * r_bf;
+                    let uq = UnitQuaternion::from_rotation_matrix(
+                        &nalgebra::Rotation3::from_matrix_unchecked(r),
+                    );
+                    DVector::from_vec(vec![uq.w, uq.i, uq.j, uq.k])
+                }
+                ObjectiveKind::Joint { coords } => {
+                    DVector::from_iterator(coords.len(), coords.iter().map(|&(iq, _)| self.q[iq]))
+                }
+                ObjectiveKind::Com => {
+                    DVector::from_column_slice(crate::model::com::com(m, d).as_slice())
+                }
+            };
+            self.input.references[k] = Some(Reference {
+                y,
+                ydot: DVector::zeros(dim),
+                yddot: DVector::zeros(dim),
+            });
+        }
+    }
+}
+
+impl Controller for OscController {
+    fn tick(&mut self, obs: &Observation) -> &[f64] {
+        self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
+        if !self.held {
+            // Kinematics first so the held outputs are those of the measured state.
+            self.osc.update(&self.q, &self.v, &self.input);
+            self.hold_references();
+            self.held = true;
+        }
+        self.osc.update(&self.q, &self.v, &self.input);
+        self.osc.build(&self.v, &self.input);
+        match clarabel::solve(&self.osc.qp) {
+            Ok(x) => {
+                self.osc.read_solution(&x, &self.input);
+                self.status = Some(OscStatus::Solved);
+                let u = self.osc.torques();
+                for (k, idx) in self.to_plant.iter().enumerate() {
+                    self.u[k] = idx.map_or(0.0, |i| u[i]);
+                }
+            }
+            Err(_) => {
+                self.failures += 1;
+                self.status = Some(OscStatus::Failed);
+            }
+        }
+        &self.u
+    }
+}
