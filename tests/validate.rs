@@ -363,6 +363,40 @@ fn joint_pd_names_and_gains_are_checked_against_the_controller_robot() {
 }
 
 #[test]
+fn objects_and_perturbations_are_checked() {
+    let f = "tasks/bad_objects.toml";
+    check_fixture(
+        f,
+        &[
+            (f, 12, 13, "stiffness = -50000 is not positive"),
+            (f, 16, 9, "a cylinder object needs `length`"),
+            (f, 17, 8, "mass = -1 is not positive"),
+            (f, 25, 10, "`radius` does not apply to a box"),
+            (
+                f,
+                26,
+                11,
+                "principal moments [0.001, 0.001, 0.003] violate the triangle inequality",
+            ),
+            (
+                f,
+                29,
+                8,
+                "object name `panda_link0` is a frame of robot `panda`",
+            ),
+            (
+                f,
+                35,
+                9,
+                "unknown frame `tary` (expected a link or [[frames]] name of robot `panda` or a [[world.objects]] name; did you mean `tray`?)",
+            ),
+            (f, 37, 9, "start = -0.5 is negative"),
+            (f, 38, 12, "duration = 0 is not positive"),
+        ],
+    );
+}
+
+#[test]
 fn negative_gain_is_rejected() {
     check_fixture(
         "gains/negative_gain.toml",

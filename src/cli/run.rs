@@ -218,6 +218,15 @@ fn print_summary(s: &Summary, quiet: bool) {
         if let (Some(h), Some(t)) = (s.min_base_height, s.max_base_tilt_deg) {
             println!("  base: lowest {h:.3} m, largest tilt {t:.1} deg");
         }
+        for o in &s.objects {
+            let [x, y, z] = o.final_position;
+            println!(
+                "  {}: final [{x:.4}, {y:.4}, {z:.4}] m, moved up to {:.2} mm, tilted up to {:.2} deg",
+                o.name,
+                o.max_displacement * 1e3,
+                o.max_tilt_deg
+            );
+        }
         for f in &s.faults {
             println!("  fault: {f}");
         }

@@ -40,8 +40,9 @@ pub use robot::{
     QUATERNION_NORM_TOLERANCE,
 };
 pub use task::{
-    ControllerConfig, ControllerKind, InitialState, JointPdConfig, LoadedTask, SimSettings,
-    TaskConfig, WorldBox, WorldConfig,
+    ContactLawKind, ControllerConfig, ControllerKind, InitialState, JointPdConfig, LoadedTask,
+    ObjectShape, Perturbation, SimSettings, TaskConfig, WorldBox, WorldConfig, WorldObject,
+    DEFAULT_HUNT_CROSSLEY_DISSIPATION,
 };
 pub use validate::{validate_path, validate_paths, FileReport, Report};
 pub use values::{Diag, PerJoint};

@@ -1,14 +1,16 @@
 //! Task files (`tasks/<name>.toml`): which robot (and controller model and gains), how long,
 //! simulator settings, the world, the initial state and the controller.
 //!
-//! Implements: the task schema of issue #2 (section 2). Later issues add pipeline sections
+//! Implements: the task schema of issue #2 (section 2), with free objects
+//! (`[[world.objects]]`), per-box contact laws and `[[perturbations]]` from issue #3 (the tray
+//! of Diss. ch. 5, contact-sim.md §2 point 4). Later issues add pipeline sections
 //! (FSM, references, OSC, C3) as new `[controller]` kinds. Simulator time step default 1 ms
 //! (Diss. 3.4.1). Paths are relative to the task file, or to the current folder when given
 //! with `--set`. The resolved task serializes back to TOML ([`LoadedTask::resolved_toml`]) so a
 //! run can be reproduced.
 
 use super::check::Checker;
-use super::document::{kp, At, Document};
+use super::document::{kp, At, Document, KeyPath};
 use super::error::ConfigError;
 use super::gains::GainsConfig;
 use super::loader::{join_normalized, Loader};
@@ -49,6 +51,9 @@ pub struct TaskConfig {
     /// The controller.
     #[serde(default)]
     pub controller: ControllerConfig,
+    /// External pushes (`[[perturbations]]`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub perturbations: Vec<Perturbation>,
     /// Absolute path of this file (set when loaded).
     #[serde(skip)]
     pub source: PathBuf,
@@ -79,7 +84,7 @@ impl Default for SimSettings {
     }
 }
 
-/// The world: a ground plane z = 0 and boxes.
+/// The world: a ground plane z = 0, fixed boxes and free objects.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct WorldConfig {
@@ -92,6 +97,9 @@ pub struct WorldConfig {
     /// Fixed boxes.
     #[serde(default)]
     pub boxes: Vec<WorldBox>,
+    /// Free rigid bodies (the tray), simulated together with the robot.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub objects: Vec<WorldObject>,
     /// Contact normal stiffness, N/m, > 0 (default 1e6: about 0.1 mm of penetration per toe
     /// for a standing Cassie and under 2 mm at a 1 m/s landing; contact-sim.md §3.10).
     #[serde(default = "default_stiffness")]
@@ -125,6 +133,7 @@ impl Default for WorldConfig {
             ground: true,
             mu: default_mu(),
             boxes: Vec::new(),
+            objects: Vec::new(),
             contact_stiffness: default_stiffness(),
             contact_dissipation: default_dissipation(),
         }
@@ -148,6 +157,115 @@ pub struct WorldBox {
     /// Friction coefficient, > 0 (default: the world's `mu`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mu: Option<f64>,
+    /// Contact law of whatever touches the box (default `cone`; `hunt_crossley` for surfaces
+    /// that something slides on, such as the tray's supports: contact-sim.md §3.4.2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub law: Option<ContactLawKind>,
+    /// Contact normal stiffness, N/m, > 0 (default: the world's `contact_stiffness`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
+    /// Contact dissipation, >= 0: the dissipation time τ_d in s for `law = "cone"` (default:
+    /// the world's `contact_dissipation`), the Hunt-Crossley dissipation d in s/m for
+    /// `law = "hunt_crossley"` (default [`DEFAULT_HUNT_CROSSLEY_DISSIPATION`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dissipation: Option<f64>,
+}
+
+/// Hunt-Crossley dissipation d used when a `hunt_crossley` contact gives none, s/m (dairlib's
+/// tray model uses 10; the contact force is k·x·(1 + d·ẋ)).
+pub const DEFAULT_HUNT_CROSSLEY_DISSIPATION: f64 = 10.0;
+
+/// Contact law of a pair, as named in config (contact-sim.md §2 point 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactLawKind {
+    /// The SAP friction cone: best at impacts (feet); glides while sliding.
+    #[default]
+    Cone,
+    /// The lagged Hunt-Crossley law: no gliding (sliding contacts, the tray).
+    HuntCrossley,
+}
+
+/// Shape of a free object.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ObjectShape {
+    /// Solid cylinder along the object's local z axis (`radius`, `length`); touches the
+    /// obstacles (a patch of points when an end face lies flat) and the robot's contact points.
+    Cylinder,
+    /// Solid box (`size`); its 8 corners touch the obstacles and body cylinders.
+    Box,
+}
+
+/// A free rigid body in the world (`[[world.objects]]`). Its coordinates are
+/// `<name>_qw, <name>_qx, <name>_qy, <name>_qz, <name>_x, <name>_y, <name>_z` and
+/// `<name>_wx .. <name>_vz` (angular and linear velocity of its centre, world frame); its body
+/// frame is called `name`, with the origin at the centre of mass.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldObject {
+    /// Name (also the name of its frame); not a frame of the robot.
+    pub name: String,
+    /// `"cylinder"` or `"box"`.
+    pub shape: ObjectShape,
+    /// Mass, kg, > 0.
+    pub mass: f64,
+    /// Cylinder radius, m, > 0 (cylinders only, required).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    /// Cylinder length along its axis (local z), m, > 0 (cylinders only, required).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length: Option<f64>,
+    /// Box full side lengths [x, y, z], m, > 0 (boxes only, required).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub size: Option<[f64; 3]>,
+    /// Principal moments of inertia about the centre [ixx, iyy, izz] in the object's axes,
+    /// kg m², > 0 and satisfying the triangle inequality (default: a uniform solid of the shape).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inertia: Option<[f64; 3]>,
+    /// Initial position of the centre, m, world frame.
+    #[serde(default)]
+    pub xyz: [f64; 3],
+    /// Initial orientation, URDF roll-pitch-yaw, rad.
+    #[serde(default)]
+    pub rpy: [f64; 3],
+    /// Initial velocity [wx, wy, wz, vx, vy, vz]: angular velocity (rad/s) and velocity of the
+    /// centre (m/s), both in the world frame (default 0).
+    #[serde(default)]
+    pub v: [f64; 6],
+    /// Friction coefficient, > 0, against the robot's contact points touching it (e.g. the end
+    /// effector; default: the world's `mu`). Against obstacles, the obstacle's `mu` applies.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mu: Option<f64>,
+    /// Contact law of the robot's points touching it (default `cone`). Against obstacles, the
+    /// obstacle's law and parameters apply.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub law: Option<ContactLawKind>,
+    /// Contact normal stiffness, N/m, > 0 (default: the world's `contact_stiffness`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
+    /// Contact dissipation, >= 0, in the units of `law` (as for boxes; same defaults).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dissipation: Option<f64>,
+}
+
+/// An external force on a body point during a time window (`[[perturbations]]`), e.g. a push
+/// on Cassie's pelvis. It acts on the simulation steps that start at t with
+/// `start <= t < start + duration`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Perturbation {
+    /// A frame of the simulated robot (URDF link or `[[frames]]` name) or a world object's name.
+    pub frame: String,
+    /// Point of application in `frame`, m (default its origin).
+    #[serde(default)]
+    pub point: [f64; 3],
+    /// Force [fx, fy, fz], N, world axes.
+    pub force: [f64; 3],
+    /// When it starts, s, >= 0.
+    pub start: f64,
+    /// How long it lasts, s, > 0.
+    pub duration: f64,
 }
 
 /// Initial state of the simulated robot.
@@ -330,6 +448,7 @@ pub(crate) fn check(doc: &Document, loader: &mut Loader) -> (Option<LoadedTask>,
 
         if let Some(robot) = &robot {
             check_initial(&task.initial, robot, &mut c);
+            check_against_robot(&task, robot, &mut c);
         }
         let controller_model = match &controller_robot {
             Some(r) => r.as_ref(),
@@ -425,15 +544,200 @@ fn check_plain_fields(t: &TaskConfig, c: &mut Checker) {
         }
         c.all_finite(&p.join("xyz"), &b.xyz);
         c.all_finite(&p.join("rpy"), &b.rpy);
-        if let Some(mu) = b.mu {
-            c.positive(p.join("mu"), mu);
-        }
+        check_contact_params(c, &p, b.mu, b.stiffness, b.dissipation);
+    }
+    check_objects(&t.world.objects, c);
+    let pp = kp!["perturbations"];
+    for (i, x) in t.perturbations.iter().enumerate() {
+        let p = pp.join(i);
+        c.all_finite(&p.join("point"), &x.point);
+        c.all_finite(&p.join("force"), &x.force);
+        c.non_negative(p.join("start"), x.start);
+        c.positive(p.join("duration"), x.duration);
     }
     if t.controller.kind == ControllerKind::JointPd && t.controller.joint_pd.is_none() {
         c.value(
             kp!["controller", "kind"],
             "kind = \"joint_pd\" but there is no [controller.joint_pd] section",
             "[controller.joint_pd] with kp, kd and a pose or target",
+        );
+    }
+}
+
+/// Optional per-surface contact parameters: mu > 0, stiffness > 0, dissipation >= 0.
+fn check_contact_params(
+    c: &mut Checker,
+    p: &KeyPath,
+    mu: Option<f64>,
+    stiffness: Option<f64>,
+    dissipation: Option<f64>,
+) {
+    if let Some(mu) = mu {
+        c.positive(p.join("mu"), mu);
+    }
+    if let Some(k) = stiffness {
+        c.positive(p.join("stiffness"), k);
+    }
+    if let Some(d) = dissipation {
+        c.non_negative(p.join("dissipation"), d);
+    }
+}
+
+/// Shape keys of an object and whether each is given.
+type ShapeKeys<'a> = &'a [(&'a str, bool)];
+
+/// The shape keys of `[[world.objects]]`: each shape's own keys present and positive, the
+/// other shape's keys absent; mass and inertia positive; finite poses and velocities.
+fn check_objects(objects: &[WorldObject], c: &mut Checker) {
+    let list = kp!["world", "objects"];
+    c.unique(
+        &list,
+        "name",
+        objects.iter().map(|o| o.name.as_str()),
+        "object",
+    );
+    for (i, o) in objects.iter().enumerate() {
+        let p = list.join(i);
+        if o.name.trim().is_empty() {
+            c.value(p.join("name"), "empty object name", "a name");
+        }
+        c.positive(p.join("mass"), o.mass);
+        let (needed, foreign): (ShapeKeys, ShapeKeys) = match o.shape {
+            ObjectShape::Cylinder => (
+                &[
+                    ("radius", o.radius.is_some()),
+                    ("length", o.length.is_some()),
+                ],
+                &[("size", o.size.is_some())],
+            ),
+            ObjectShape::Box => (
+                &[("size", o.size.is_some())],
+                &[
+                    ("radius", o.radius.is_some()),
+                    ("length", o.length.is_some()),
+                ],
+            ),
+        };
+        let shape = match o.shape {
+            ObjectShape::Cylinder => "cylinder",
+            ObjectShape::Box => "box",
+        };
+        for &(key, present) in needed {
+            if !present {
+                c.value(
+                    p.join("shape"),
+                    format!("a {shape} object needs `{key}`"),
+                    format!("`{key}` in this [[world.objects]] entry"),
+                );
+            }
+        }
+        for &(key, present) in foreign {
+            if present {
+                c.value(
+                    p.join(key),
+                    format!("`{key}` does not apply to a {shape}"),
+                    match o.shape {
+                        ObjectShape::Cylinder => "`radius` and `length` for a cylinder",
+                        ObjectShape::Box => "`size` for a box",
+                    },
+                );
+            }
+        }
+        if let Some(r) = o.radius {
+            c.positive(p.join("radius"), r);
+        }
+        if let Some(l) = o.length {
+            c.positive(p.join("length"), l);
+        }
+        if let Some(size) = &o.size {
+            for (j, &x) in size.iter().enumerate() {
+                c.positive(p.join("size").join(j), x);
+            }
+        }
+        if let Some(inertia) = &o.inertia {
+            let ip = p.join("inertia");
+            for (j, &x) in inertia.iter().enumerate() {
+                c.positive(ip.join(j), x);
+            }
+            let [a, b, d] = *inertia;
+            if a > 0.0 && b > 0.0 && d > 0.0 && (a + b < d || b + d < a || a + d < b) {
+                c.value(
+                    ip,
+                    format!(
+                        "principal moments [{a}, {b}, {d}] violate the triangle inequality (no rigid body has them)"
+                    ),
+                    "each moment <= the sum of the other two",
+                );
+            }
+        }
+        c.all_finite(&p.join("xyz"), &o.xyz);
+        c.all_finite(&p.join("rpy"), &o.rpy);
+        c.all_finite(&p.join("v"), &o.v);
+        check_contact_params(c, &p, o.mu, o.stiffness, o.dissipation);
+    }
+}
+
+/// Object names against the robot (frame names, coordinate names) and perturbation frames
+/// against the robot's frames and the objects.
+fn check_against_robot(t: &TaskConfig, robot: &RobotConfig, c: &mut Checker) {
+    let links: Vec<String> = super::urdf_names::UrdfNames::parse(&robot.urdf_text)
+        .map(|u| u.link_names().map(str::to_owned).collect())
+        .unwrap_or_default();
+    let frames: Vec<&str> = links
+        .iter()
+        .map(String::as_str)
+        .chain(robot.frames.iter().map(|f| f.name.as_str()))
+        .collect();
+    let list = kp!["world", "objects"];
+    for (i, o) in t.world.objects.iter().enumerate() {
+        let p = list.join(i).join("name");
+        if frames.contains(&o.name.as_str()) {
+            c.value(
+                p,
+                format!(
+                    "object name `{}` is a frame of robot `{}`",
+                    o.name, robot.name
+                ),
+                "a name that is not a link or frame of the robot",
+            );
+            continue;
+        }
+        let q = ["qw", "qx", "qy", "qz", "x", "y", "z"];
+        let v = ["wx", "wy", "wz", "vx", "vy", "vz"];
+        let clash = q
+            .iter()
+            .map(|s| format!("{}_{s}", o.name))
+            .find(|n| robot.position_names().contains(n))
+            .or_else(|| {
+                v.iter()
+                    .map(|s| format!("{}_{s}", o.name))
+                    .find(|n| robot.velocity_names().contains(n))
+            });
+        if let Some(n) = clash {
+            c.value(
+                p,
+                format!(
+                    "object `{}` would have coordinate `{n}`, which robot `{}` already has",
+                    o.name, robot.name
+                ),
+                "a name whose coordinates <name>_qw .. <name>_vz are new",
+            );
+        }
+    }
+    let among = format!(
+        "a link or [[frames]] name of robot `{}` or a [[world.objects]] name",
+        robot.name
+    );
+    for (i, x) in t.perturbations.iter().enumerate() {
+        c.known_name(
+            kp!["perturbations", i, "frame"],
+            At::Value,
+            &x.frame,
+            frames
+                .iter()
+                .copied()
+                .chain(t.world.objects.iter().map(|o| o.name.as_str())),
+            ("frame", &among),
         );
     }
 }

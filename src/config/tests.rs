@@ -246,6 +246,64 @@ fn resolved_task_round_trips_through_toml() {
 }
 
 #[test]
+fn tray_task_with_objects_and_pushes_round_trips_through_toml() {
+    let push =
+        "[{frame = \"tray\", point = [0, 0, 0.011], force = [2, 0, 0], start = 0.5, duration = 1}]";
+    let t = load_task(
+        repo("tasks/tray_rest.toml"),
+        &set(&[("perturbations", push)]),
+    )
+    .expect("valid with a push");
+    assert_eq!(t.task.world.objects.len(), 1);
+    let tray = &t.task.world.objects[0];
+    assert_eq!(
+        (tray.shape, tray.radius, tray.length),
+        (ObjectShape::Cylinder, Some(0.228), Some(0.022))
+    );
+    assert_eq!(
+        t.task.world.boxes[0].law,
+        Some(ContactLawKind::HuntCrossley)
+    );
+    assert_eq!(t.task.perturbations[0].force, [2.0, 0.0, 0.0]);
+    let text = t.resolved_toml().expect("serializes");
+    let back: TaskConfig = toml::from_str(&text).expect("parses back");
+    assert_eq!(back.world, t.task.world);
+    assert_eq!(back.perturbations, t.task.perturbations);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("resolved.toml");
+    std::fs::write(&path, &text).expect("write");
+    let again = load_task(&path, &[]).expect("resolved task loads");
+    assert_eq!(again.task.world, t.task.world);
+}
+
+#[test]
+fn object_names_may_not_reuse_robot_frames_or_coordinates() {
+    let e = load_task(
+        repo("tasks/tray_rest.toml"),
+        &set(&[("world.objects[0].name", "panda_link3")]),
+    )
+    .expect_err("a link name");
+    assert!(
+        messages(&e)[0].contains("object name `panda_link3` is a frame of robot `panda`"),
+        "{:?}",
+        messages(&e)
+    );
+    let e = load_task(
+        repo("tasks/cassie_drop.toml"),
+        &set(&[(
+            "world.objects",
+            "[{name = \"base\", shape = \"box\", mass = 1, size = [0.1, 0.1, 0.1]}]",
+        )]),
+    )
+    .expect_err("base_qw exists");
+    assert!(
+        messages(&e)[0].contains("object `base` would have coordinate `base_qw`"),
+        "{:?}",
+        messages(&e)
+    );
+}
+
+#[test]
 fn gains_tables_load_with_expected_sizes() {
     let g = load_gains(repo("gains/tray_c3.toml")).expect("valid");
     let c3 = g.c3.expect("c3 section");

@@ -525,8 +525,10 @@ fn body_pose(d: &Data, body: usize) -> Isometry3<f64> {
 }
 
 /// Contact points of a cylinder against an obstacle: when an end face lies (within 5°) flat on
-/// a half-space or a box face, the corners of the contact patch (the face rectangle clipped by
-/// the end disk, or 8 rim points on a half-space); otherwise the single support point.
+/// a half-space or a box face, the vertices of the contact patch (on a box face: the face
+/// corners inside the end disk, the points where the disk's rim crosses the face edges and the
+/// 8 rim points that lie over the face; on a half-space: 8 rim points); otherwise the single
+/// support point.
 fn cylinder_patch(
     shape: &Shape,
     pose: &Isometry3<f64>,
@@ -617,11 +619,15 @@ fn cylinder_patch(
                     }
                 }
             }
-            if pts.is_empty() {
-                // The disk lies inside the face: its rim.
-                for k in 0..8 {
-                    let th = k as f64 * std::f64::consts::FRAC_PI_4;
-                    pts.push((cx + radius * th.cos(), cy + radius * th.sin()));
+            // Rim points over the face (all 8 when the disk lies inside it). Without them a
+            // disk crossing one edge of a large face would rest on that edge alone, and a
+            // disk off the face (near a corner, where no side face separates better) would
+            // get phantom contacts from a rim drawn outside the face.
+            for k in 0..8 {
+                let th = k as f64 * std::f64::consts::FRAC_PI_4;
+                let (x, y) = (cx + radius * th.cos(), cy + radius * th.sin());
+                if x.abs() <= hx && y.abs() <= hy {
+                    pts.push((x, y));
                 }
             }
             for (x, y) in pts {
@@ -684,3 +690,59 @@ pub const DEFAULT_CONTACT: ContactParams = ContactParams {
     friction: 0.8,
     law: ContactLaw::Cone,
 };
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn support(y: f64) -> Shape {
+        Shape::Box {
+            pose: Isometry3::translation(0.8, y, 0.455),
+            half: Vector3::new(0.2, 0.01, 0.024),
+        }
+    }
+
+    #[test]
+    fn tray_on_a_thin_support_touches_at_the_clipped_rectangle() {
+        // The tray of tasks/tray_rest.toml resting on one support: the disk crosses both long
+        // edges of the top face, giving 2 corners and 2 edge crossings, all at phi = 0.
+        let tray = Isometry3::translation(0.7, 0.0, 0.490);
+        let pts = cylinder_patch(&support(0.15), &tray, 0.228, 0.011);
+        assert_eq!(pts.len(), 4, "{pts:?}");
+        for c in &pts {
+            assert!(c.phi.abs() < 1e-12, "{c:?}");
+            assert!((c.normal - Vector3::z()).norm() < 1e-12);
+            assert!((c.point.z - 0.479).abs() < 1e-12);
+            assert!((0.6 - 1e-12..=1.0).contains(&c.point.x), "{c:?}");
+            assert!((0.14 - 1e-12..=0.16 + 1e-12).contains(&c.point.y), "{c:?}");
+            assert!((c.point.xy() - tray.translation.vector.xy()).norm() <= 0.228 + 1e-12);
+        }
+    }
+
+    #[test]
+    fn disk_over_one_edge_of_a_large_face_is_supported_by_its_rim_too() {
+        // A table top [-0.5, 0.5]^2 and a disk centred 0.05 m inside its +x edge: besides the
+        // two edge crossings, the rim points over the table carry it, so the patch surrounds
+        // the centre instead of being the edge alone.
+        let table = Shape::Box {
+            pose: Isometry3::translation(0.0, 0.0, -0.05),
+            half: Vector3::new(0.5, 0.5, 0.05),
+        };
+        let disk = Isometry3::translation(0.45, 0.0, 0.011);
+        let pts = cylinder_patch(&table, &disk, 0.228, 0.011);
+        let xs: Vec<f64> = pts.iter().map(|c| c.point.x).collect();
+        assert!(xs.iter().any(|&x| x < 0.45 - 0.2), "{xs:?}");
+        assert!(xs.iter().all(|&x| x <= 0.5 + 1e-12), "{xs:?}");
+        assert_eq!(pts.len(), 2 + 5, "{pts:?}"); // 2 crossings + 5 rim points with x <= 0.5
+    }
+
+    #[test]
+    fn disk_beside_a_face_corner_gets_no_phantom_contact() {
+        // The disk's projection misses the top face diagonally beyond a corner, slightly below
+        // the face plane; the top face still has the largest separation, but there is no
+        // overlap, so no contact point.
+        let disk = Isometry3::translation(0.8 + 0.2 + 0.04, 0.15 + 0.01 + 0.04, 0.479 + 0.0105);
+        let pts = cylinder_patch(&support(0.15), &disk, 0.05, 0.011);
+        assert!(pts.is_empty(), "{pts:?}");
+    }
+}

@@ -67,9 +67,14 @@ impl RunLogger {
             .channel::<NamedValues>(topics::TORQUE_APPLIED, NamedValuesLayout::torques(&names)?)?;
         let pnames: Vec<&str> = w.points.iter().map(|p| p.name.as_str()).collect();
         let contacts = rec.channel::<Contacts>(topics::CONTACTS, Names::new(&pnames)?)?;
-        // Every URDF link frame (the first m.frames entries up to the added ones are links).
+        // Every URDF link frame (the first m.frames entries up to the added ones are links),
+        // and the body frame of every free object (a frame named as its body, outside the URDF).
         let link_frames: Vec<usize> = (0..m.frames.len())
-            .filter(|&f| urdf.contains(&format!("name=\"{}\"", m.frames[f].name)))
+            .filter(|&f| {
+                let fr = &m.frames[f];
+                urdf.contains(&format!("name=\"{}\"", fr.name))
+                    || fr.body.is_some_and(|b| m.bodies[b].name == fr.name)
+            })
             .collect();
         let pairs: Vec<(&str, &str)> = link_frames
             .iter()

@@ -9,15 +9,15 @@ pub mod controller;
 pub mod logging;
 pub mod run;
 
-use crate::config::{self, LoadedTask, RobotConfig};
+use crate::config::{self, ContactLawKind, LoadedTask, ObjectShape, RobotConfig, WorldConfig};
 use crate::model::constraints::{BodyPoint, Distance};
-use crate::model::{self, BaseKind, Model};
+use crate::model::{self, samples, BaseKind, Model};
 use crate::sim::actuator::Motor;
 use crate::sim::geometry::Shape;
 use crate::sim::world::{
-    Actuator, ContactLaw, ContactParams, ContactPoint, Obstacle, Rod, Spring, World,
+    Actuator, BodyCylinder, ContactLaw, ContactParams, ContactPoint, Obstacle, Rod, Spring, World,
 };
-use nalgebra::{DVector, Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{DVector, Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 
 /// Errors assembling a task (config that validated but cannot be built, e.g. a URDF the model
 /// builder rejects).
@@ -71,17 +71,62 @@ pub fn build_model(robot: &RobotConfig) -> Result<Model, TaskError> {
     Ok(m)
 }
 
-/// Builds the simulated world of a task around the simulator's model `m` (of `task.robot`).
+/// The simulator's model of a task: the robot ([`build_model`]) followed by one free body per
+/// `[[world.objects]]` entry (coordinates `<name>_qw .. <name>_z`, `<name>_wx .. <name>_vz`).
+pub fn build_sim_model(task: &LoadedTask) -> Result<Model, TaskError> {
+    let mut m = build_model(&task.robot)?;
+    for o in &task.task.world.objects {
+        let body = samples::free_body(&o.name, o.mass, &object_inertia(o));
+        samples::append(&mut m, &body).map_err(|e| TaskError::Setup(e.to_string()))?;
+    }
+    Ok(m)
+}
+
+/// Rotational inertia of an object about its centre: as given, else a uniform solid.
+fn object_inertia(o: &config::WorldObject) -> Matrix3<f64> {
+    if let Some(i) = o.inertia {
+        return Matrix3::from_diagonal(&Vector3::from(i));
+    }
+    match o.shape {
+        ObjectShape::Cylinder => {
+            samples::cylinder_inertia(o.mass, o.radius.unwrap_or(0.0), o.length.unwrap_or(0.0))
+        }
+        ObjectShape::Box => {
+            samples::box_inertia(o.mass, &Vector3::from(o.size.unwrap_or_default()))
+        }
+    }
+}
+
+/// Contact parameters of a surface from its optional keys and the world defaults.
+fn surface_params(
+    w: &WorldConfig,
+    law: Option<ContactLawKind>,
+    mu: Option<f64>,
+    stiffness: Option<f64>,
+    dissipation: Option<f64>,
+) -> ContactParams {
+    let law = law.unwrap_or_default();
+    ContactParams {
+        stiffness: stiffness.unwrap_or(w.contact_stiffness),
+        dissipation: dissipation.unwrap_or(match law {
+            ContactLawKind::Cone => w.contact_dissipation,
+            ContactLawKind::HuntCrossley => config::DEFAULT_HUNT_CROSSLEY_DISSIPATION,
+        }),
+        friction: mu.unwrap_or(w.mu),
+        law: match law {
+            ContactLawKind::Cone => ContactLaw::Cone,
+            ContactLawKind::HuntCrossley => ContactLaw::HuntCrossley,
+        },
+    }
+}
+
+/// Builds the simulated world of a task around the simulator's model `m`
+/// ([`build_sim_model`]: the robot and the objects).
 pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
     let t = &task.task;
     let r = &task.robot;
     let err = model_err(r);
-    let params = |mu: f64| ContactParams {
-        stiffness: t.world.contact_stiffness,
-        dissipation: t.world.contact_dissipation,
-        friction: mu,
-        law: ContactLaw::Cone,
-    };
+    let params = |mu: f64| surface_params(&t.world, None, Some(mu), None, None);
     let mut obstacles = Vec::new();
     if t.world.ground {
         obstacles.push(Obstacle {
@@ -100,7 +145,7 @@ pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
                 pose: iso(&b.xyz, &b.rpy),
                 half: Vector3::new(b.size[0], b.size[1], b.size[2]) * 0.5,
             },
-            params: params(b.mu.unwrap_or(t.world.mu)),
+            params: surface_params(&t.world, b.law, b.mu, b.stiffness, b.dissipation),
         });
     }
     let mut points = Vec::new();
@@ -112,6 +157,43 @@ pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
             radius: c.radius,
             friction: None,
         });
+    }
+    // Objects: cylinders as body cylinders, boxes by their 8 corners.
+    let mut cylinders = Vec::new();
+    for o in &t.world.objects {
+        let obj_err = |e: model::ModelError| TaskError::Setup(format!("object `{}`: {e}", o.name));
+        match o.shape {
+            ObjectShape::Cylinder => {
+                let f = m.frame_id(&o.name).map_err(obj_err)?;
+                let body = m.frames[f]
+                    .body
+                    .ok_or_else(|| TaskError::Setup(format!("object `{}` has no body", o.name)))?;
+                cylinders.push(BodyCylinder {
+                    name: o.name.clone(),
+                    body,
+                    pose: Isometry3::identity(),
+                    radius: o.radius.unwrap_or(0.0),
+                    half_length: 0.5 * o.length.unwrap_or(0.0),
+                    params: surface_params(&t.world, o.law, o.mu, o.stiffness, o.dissipation),
+                });
+            }
+            ObjectShape::Box => {
+                let half = Vector3::from(o.size.unwrap_or_default()) * 0.5;
+                for k in 0..8 {
+                    let corner = Vector3::new(
+                        if k & 1 == 0 { -half.x } else { half.x },
+                        if k & 2 == 0 { -half.y } else { half.y },
+                        if k & 4 == 0 { -half.z } else { half.z },
+                    );
+                    points.push(ContactPoint {
+                        name: format!("{}_corner{k}", o.name),
+                        point: BodyPoint::new(&m, &o.name, &corner).map_err(obj_err)?,
+                        radius: 0.0,
+                        friction: None,
+                    });
+                }
+            }
+        }
     }
     let mut rods = Vec::new();
     for l in &r.loop_closures {
@@ -160,7 +242,7 @@ pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
         model: m,
         obstacles,
         points,
-        cylinders: vec![],
+        cylinders,
         rods,
         springs,
         damping,
@@ -171,7 +253,8 @@ pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
     })
 }
 
-/// Initial (q, v) of the simulated robot in the order of `m`'s coordinates.
+/// Initial (q, v) of the simulated robot and the world's objects in the order of `m`'s
+/// coordinates (`m` from [`build_sim_model`]).
 pub fn initial_state(
     task: &LoadedTask,
     m: &Model,
@@ -185,6 +268,24 @@ pub fn initial_state(
     for (name, x) in task.initial_velocity() {
         let i = m.v_index(&name).map_err(model_err(&task.robot))?;
         v[i] = x;
+    }
+    for o in &task.task.world.objects {
+        let missing = |e: model::ModelError| {
+            TaskError::Setup(format!(
+                "object `{}` is not in the model (build it with build_sim_model): {e}",
+                o.name
+            ))
+        };
+        let iq = m.q_index(&format!("{}_qw", o.name)).map_err(missing)?;
+        let iv = m.v_index(&format!("{}_wx", o.name)).map_err(missing)?;
+        let r = UnitQuaternion::from_euler_angles(o.rpy[0], o.rpy[1], o.rpy[2]);
+        let pose = [r.w, r.i, r.j, r.k, o.xyz[0], o.xyz[1], o.xyz[2]];
+        for (k, x) in pose.iter().enumerate() {
+            q[iq + k] = *x;
+        }
+        for (k, x) in o.v.iter().enumerate() {
+            v[iv + k] = *x;
+        }
     }
     model::integrate::normalize(m, &mut q);
     Ok((q, v))

@@ -3,8 +3,9 @@
 //! resolved config (`resolved.toml`, plus the robot files it used), so a run can be reproduced
 //! from its folder alone.
 
-use super::{build_model, build_world, controller, initial_state, TaskError};
+use super::{build_sim_model, build_world, controller, initial_state, TaskError};
 use crate::config::LoadedTask;
+use crate::model::constraints::BodyPoint;
 use crate::model::JointKind;
 use crate::plant::Plant;
 use crate::sim::Simulator;
@@ -74,10 +75,25 @@ pub struct Summary {
     pub newton_iterations_mean: f64,
     /// Largest Newton iterations in a step.
     pub newton_iterations_max: usize,
+    /// Per `[[world.objects]]` entry, in order: how far it moved and tilted.
+    pub objects: Vec<ObjectSummary>,
     /// Faults, in order of occurrence.
     pub faults: Vec<String>,
     /// The run folder, if files were written.
     pub run_dir: Option<String>,
+}
+
+/// What a free object did in a run.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObjectSummary {
+    /// Object name.
+    pub name: String,
+    /// Final position of its centre (m).
+    pub final_position: [f64; 3],
+    /// Largest distance of its centre from the initial position (m).
+    pub max_displacement: f64,
+    /// Largest tilt: angle between its z axis and its initial z axis (deg).
+    pub max_tilt_deg: f64,
 }
 
 /// Set by the Ctrl-C handler; the loop finishes the log cleanly and stops.
@@ -123,9 +139,12 @@ pub fn simulate(
     opts: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<(Summary, Simulator), TaskError> {
-    let m = build_model(&task.robot)?;
+    let m = build_sim_model(task)?;
     let (q0, v0) = initial_state(task, &m)?;
     let world = build_world(task, m)?;
+    let objects = &task.task.world.objects;
+    // The robot's bodies come first, then one body per object.
+    let robot_bodies = world.model.bodies.len() - objects.len();
     let actuators: Vec<(String, String)> = task
         .robot
         .actuators
@@ -134,12 +153,38 @@ pub fn simulate(
         .collect();
     let mut ctrl = controller::build(task, &world.model.q_names, &world.model.v_names, &actuators)?;
     let dt = world.dt;
-    let floating = world
-        .model
-        .bodies
+    let floating = world.model.bodies[..robot_bodies]
         .iter()
         .position(|b| b.joint == JointKind::Floating);
-    let npoints = world.points.len();
+    // Slip is reported for the robot's contact points (listed first), not objects' corners.
+    let npoints = task.robot.contacts.len();
+    let pushes = task
+        .task
+        .perturbations
+        .iter()
+        .map(|p| {
+            let at = BodyPoint::new(&world.model, &p.frame, &Vector3::from(p.point))
+                .map_err(|e| TaskError::Setup(format!("perturbation: {e}")))?;
+            Ok((at, Vector3::from(p.force), p.start, p.start + p.duration))
+        })
+        .collect::<Result<Vec<_>, TaskError>>()?;
+    let object_q: Vec<usize> = world.model.bodies[robot_bodies..]
+        .iter()
+        .map(|b| b.q_idx)
+        .collect();
+    let object_pose = |q: &nalgebra::DVector<f64>, iq: usize| {
+        let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[iq],
+            q[iq + 1],
+            q[iq + 2],
+            q[iq + 3],
+        ));
+        (
+            Vector3::new(q[iq + 4], q[iq + 5], q[iq + 6]),
+            rot * Vector3::z(),
+        )
+    };
+    let object_start: Vec<_> = object_q.iter().map(|&iq| object_pose(&q0, iq)).collect();
     let mut sim = Simulator::new(world, q0, v0).map_err(|e| TaskError::Setup(e.to_string()))?;
     let duration = opts.duration.unwrap_or(task.task.duration);
     let n_steps = (duration / dt).round() as u64;
@@ -163,9 +208,21 @@ pub fn simulate(
         nonconverged_steps: 0,
         newton_iterations_mean: 0.0,
         newton_iterations_max: 0,
+        objects: objects
+            .iter()
+            .zip(&object_start)
+            .map(|(o, (p, _))| ObjectSummary {
+                name: o.name.clone(),
+                final_position: [p.x, p.y, p.z],
+                max_displacement: 0.0,
+                max_tilt_deg: 0.0,
+            })
+            .collect(),
         faults: Vec::new(),
         run_dir: None,
     };
+    let mut active: Vec<bool> = vec![false; pushes.len()];
+    let mut forces = Vec::with_capacity(pushes.len());
     let mut slip = vec![0.0f64; npoints];
     let mut last_contact: Vec<Option<Vector3<f64>>> = vec![None; npoints];
     let mut iters_total = 0usize;
@@ -183,6 +240,26 @@ pub fn simulate(
             let u = ctrl.tick(&obs);
             commanded.copy_from_slice(u);
             sim.command(u);
+        }
+        // Perturbations act on the steps whose start time t = k dt has start <= t < end
+        // (compared with a tolerance of 1e-6 dt, so that times on the step grid are exact).
+        let t = k as f64 * dt;
+        let eps = 1e-6 * dt;
+        let now: Vec<bool> = pushes
+            .iter()
+            .map(|&(_, _, a, b)| a - eps <= t && t < b - eps)
+            .collect();
+        if now != active {
+            forces.clear();
+            forces.extend(
+                pushes
+                    .iter()
+                    .zip(&now)
+                    .filter(|(_, on)| **on)
+                    .map(|(p, _)| (p.0, p.1)),
+            );
+            sim.set_external_forces(&forces);
+            active = now;
         }
         sim.step();
         let st = sim.last_stats();
@@ -225,6 +302,13 @@ pub fn simulate(
             let tilt = up.z.clamp(-1.0, 1.0).acos().to_degrees();
             s.max_base_tilt_deg = Some(s.max_base_tilt_deg.map_or(tilt, |x: f64| x.max(tilt)));
             s.final_base_position = Some([q[iq + 4], q[iq + 5], z]);
+        }
+        for ((o, &iq), (p0, z0)) in s.objects.iter_mut().zip(&object_q).zip(&object_start) {
+            let (p, z) = object_pose(sim.q(), iq);
+            o.final_position = [p.x, p.y, p.z];
+            o.max_displacement = o.max_displacement.max((p - p0).norm());
+            let tilt = z.dot(z0).clamp(-1.0, 1.0).acos().to_degrees();
+            o.max_tilt_deg = o.max_tilt_deg.max(tilt);
         }
         observer.on_step(&sim, &commanded);
         if !sim.q().iter().chain(sim.v().iter()).all(|x| x.is_finite()) {
