@@ -1,6 +1,6 @@
 //! Simulator steps per second: Cassie (springs, nv = 22) standing on flat ground with its 4 toe
 //! contacts, 2 near-rigid loop closures, springs, joint limits, 6 ms delay and a joint PD
-//! (`tasks/cassie_drop.toml` started on the ground), 400 steps after 100 of settling; and the
+//! (`tasks/cassie_drop_pd.toml` started on the ground), 400 steps after 100 of settling; and the
 //! same robot in the air (no contacts). Compare with MuJoCo's 25.8 µs per Cassie step at 1 ms
 //! (`shared/design/perf-anchors.md` §2).
 
@@ -11,7 +11,7 @@ use ctl::task::{build_model, build_world, controller, initial_state};
 use std::time::{Duration, Instant};
 
 fn cassie(z: f64) -> (Simulator, Box<dyn controller::Controller>) {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/cassie_drop.toml");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/cassie_drop_pd.toml");
     let task =
         ctl::config::load_task(&path, &[("initial.q.base_z".into(), z.to_string())]).expect("task");
     let m = build_model(&task.robot).expect("model");

@@ -123,7 +123,7 @@ fn cassie_springs_are_facts_values_not_urdf_tags() {
 
 #[test]
 fn drop_task_resolves_initial_state_and_targets() {
-    let t = load_task(repo("tasks/cassie_drop.toml"), &[]).expect("valid task");
+    let t = load_task(repo("tasks/cassie_drop_pd.toml"), &[]).expect("valid task");
     let q = t.initial_configuration();
     assert_eq!(q.len(), 23);
     assert_eq!(q["base_qw"], 1.0);
@@ -141,7 +141,7 @@ fn drop_task_resolves_initial_state_and_targets() {
 #[test]
 fn overrides_change_values_before_checking() {
     let t = load_task(
-        repo("tasks/cassie_drop.toml"),
+        repo("tasks/cassie_drop_pd.toml"),
         &set(&[
             ("sim.dt", "0.002"),
             ("controller.kind", "none"),
@@ -156,7 +156,7 @@ fn overrides_change_values_before_checking() {
 
 #[test]
 fn override_of_unknown_path_is_an_error_naming_it() {
-    let e = load_task(repo("tasks/cassie_drop.toml"), &set(&[("sim.dtt", "0.1")]))
+    let e = load_task(repo("tasks/cassie_drop_pd.toml"), &set(&[("sim.dtt", "0.1")]))
         .expect_err("unknown key");
     let m = messages(&e);
     assert_eq!(m.len(), 1, "{m:?}");
@@ -166,7 +166,7 @@ fn override_of_unknown_path_is_an_error_naming_it() {
     );
 
     let e = load_task(
-        repo("tasks/cassie_drop.toml"),
+        repo("tasks/cassie_drop_pd.toml"),
         &set(&[("world.boxes[0].mu", "1")]),
     )
     .expect_err("no such array");
@@ -179,7 +179,7 @@ fn override_of_unknown_path_is_an_error_naming_it() {
 
 #[test]
 fn override_values_are_checked_like_file_values() {
-    let e = load_task(repo("tasks/cassie_drop.toml"), &set(&[("sim.dt", "-1")]))
+    let e = load_task(repo("tasks/cassie_drop_pd.toml"), &set(&[("sim.dt", "-1")]))
         .expect_err("negative dt");
     let m = messages(&e);
     assert_eq!(m.len(), 1, "{m:?}");
@@ -188,7 +188,7 @@ fn override_values_are_checked_like_file_values() {
         "{m:?}"
     );
     let e = load_task(
-        repo("tasks/cassie_drop.toml"),
+        repo("tasks/cassie_drop_pd.toml"),
         &set(&[("duration", "long")]),
     )
     .expect_err("wrong type");
@@ -203,7 +203,7 @@ fn override_values_are_checked_like_file_values() {
 fn override_paths_resolve_against_the_current_folder() {
     // Tests run in the package root, so this path is relative to it, not to tasks/.
     let t = load_task(
-        repo("tasks/cassie_drop.toml"),
+        repo("tasks/cassie_drop_pd.toml"),
         &set(&[("controller_robot", "robots/cassie_fixed_springs.toml")]),
     )
     .expect("valid");
@@ -217,7 +217,7 @@ fn override_paths_resolve_against_the_current_folder() {
         )
     );
     let e = load_task(
-        repo("tasks/cassie_drop.toml"),
+        repo("tasks/cassie_drop_pd.toml"),
         &set(&[("robot", "../robots/cassie.toml")]),
     )
     .expect_err("relative to the current folder this does not exist");
@@ -230,7 +230,7 @@ fn override_paths_resolve_against_the_current_folder() {
 
 #[test]
 fn resolved_task_round_trips_through_toml() {
-    let t = load_task(repo("tasks/cassie_drop.toml"), &set(&[("sim.seed", "7")])).expect("valid");
+    let t = load_task(repo("tasks/cassie_drop_pd.toml"), &set(&[("sim.seed", "7")])).expect("valid");
     let text = t.resolved_toml().expect("serializes");
     let back: TaskConfig = toml::from_str(&text).expect("parses back");
     assert_eq!(back.sim.seed, 7);
@@ -289,7 +289,7 @@ fn object_names_may_not_reuse_robot_frames_or_coordinates() {
         messages(&e)
     );
     let e = load_task(
-        repo("tasks/cassie_drop.toml"),
+        repo("tasks/cassie_drop_pd.toml"),
         &set(&[(
             "world.objects",
             "[{name = \"base\", shape = \"box\", mass = 1, size = [0.1, 0.1, 0.1]}]",
