@@ -7,8 +7,10 @@
 //! simulation world) -> pipeline (FSM, references, OSC, C3) -> plant (simulator | endpoint) -> log.
 //!
 //! Layers, lowest first: [`model`] (spatial algebra, URDF, dynamics) < [`sim`] < [`config`] <
-//! [`task`] < [`cli`]. Lower layers never import higher ones (`tests/layering.rs`). [`log`] (the
-//! MCAP run recorder) imports nothing of the crate, so every layer may use it.
+//! [`task`] < [`cli`]; [`reference`](mod@reference) (trajectories; uses [`model`]) and
+//! [`control`] (FSM; uses [`model`], [`plant`]) sit beside [`sim`]. Lower layers never import
+//! higher ones (`tests/layering.rs`). [`log`] (the MCAP run recorder) imports nothing of the
+//! crate, so every layer may use it.
 //!
 //! Conventions: SI units. Floating base q = [qw, qx, qy, qz, x, y, z] and
 //! v = [ωx, ωy, ωz, vx, vy, vz], angular and linear velocity both in the world frame (Diss. 3.1.1).
@@ -17,8 +19,10 @@
 
 pub mod cli;
 pub mod config;
+pub mod control;
 pub mod log;
 pub mod model;
 pub mod plant;
+pub mod reference;
 pub mod sim;
 pub mod task;

@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
+mod convert;
 mod inspect;
 mod run;
 mod validate;
@@ -27,6 +28,8 @@ enum Command {
     /// Print model quantities (for cross-checking against other libraries).
     #[command(subcommand)]
     Inspect(inspect::InspectCommand),
+    /// Convert a decoded dairlib DIRCON trajectory (JSON) into the project's format.
+    ConvertTrajectory(convert::ConvertArgs),
 }
 
 /// Entry point used by `src/main.rs`.
@@ -36,5 +39,6 @@ pub fn main() -> ExitCode {
         Command::Validate { paths } => validate::run(paths),
         Command::Run(args) => run::run(args),
         Command::Inspect(cmd) => inspect::run(cmd),
+        Command::ConvertTrajectory(args) => convert::run(args),
     }
 }
