@@ -1,4 +1,6 @@
-//! Controllers: the operational space controller ([`osc`]) with impact-invariant projection.
-//! Controllers see only the model and measured states, never the simulator (layering).
+//! Controllers: the operational space controller ([`osc`]) with impact-invariant projection and
+//! the time-based finite state machine ([`fsm`]). Controllers see only the model and measured
+//! states, never the simulator (layering).
 
+pub mod fsm;
 pub mod osc;
