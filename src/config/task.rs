@@ -326,9 +326,20 @@ pub struct OscControllerConfig {
     /// Controller rate, Hz, > 0 (default 1000).
     #[serde(default = "default_rate")]
     pub rate: f64,
-    /// References: `"hold"` holds every objective's output at its value in the initial state.
+    /// References: `"hold"` holds every objective's output at its value in the initial state;
+    /// `"gait"` tracks the periodic walking gait of `trajectory` (five-link biped, Diss. 4.4).
     #[serde(default = "default_reference")]
     pub reference: String,
+    /// Trajectory file (`ctl-trajectory` JSON) for `reference = "gait"`, relative to the task.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trajectory: Option<String>,
+    /// Impact handling (Diss. 4.3.1): `"invariant"` (default), `"default"`, `"no_derivative"`.
+    #[serde(default = "default_impact_mode")]
+    pub impact_mode: String,
+    /// Added to the swing foot's initial vertical velocity (m/s) through the swing leg's joints
+    /// (Diss. 4.4.1 perturbs it by 0.1 m/s so contact comes ~5 ms late).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub swing_foot_vz_perturbation: Option<f64>,
     /// Override of the gains file's `W_λ` (contact-force regularisation), >= 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub w_lambda: Option<f64>,
@@ -343,6 +354,10 @@ fn default_rate() -> f64 {
 
 fn default_reference() -> String {
     "hold".into()
+}
+
+fn default_impact_mode() -> String {
+    "invariant".into()
 }
 
 /// Joint PD on the actuated joints: u = kp (q_target − q) − kd q̇, clipped to the actuator limits.
@@ -849,11 +864,25 @@ fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checke
                 ),
             );
         }
-        if osc.reference != "hold" {
+        if osc.reference != "hold" && osc.reference != "gait" {
             c.value(
                 p.join("reference"),
                 format!("unknown reference `{}`", osc.reference),
-                "\"hold\"",
+                "\"hold\" or \"gait\"",
+            );
+        }
+        if osc.reference == "gait" && osc.trajectory.is_none() {
+            c.value(
+                p.join("reference"),
+                "reference = \"gait\" needs a `trajectory` file",
+                "trajectory = \"trajectories/<name>.json\"",
+            );
+        }
+        if !["invariant", "default", "no_derivative"].contains(&osc.impact_mode.as_str()) {
+            c.value(
+                p.join("impact_mode"),
+                format!("unknown impact mode `{}`", osc.impact_mode),
+                "\"invariant\", \"default\" or \"no_derivative\"",
             );
         }
     }

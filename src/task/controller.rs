@@ -11,6 +11,12 @@ use crate::plant::Observation;
 pub trait Controller: std::fmt::Debug {
     /// Computes the command for `obs`.
     fn tick(&mut self, obs: &Observation) -> &[f64];
+
+    /// What the controller measured over the run, for `summary.json` (tracking errors,
+    /// solver statistics); `None` if nothing.
+    fn report(&self) -> Option<serde_json::Value> {
+        None
+    }
 }
 
 /// Zero torque.

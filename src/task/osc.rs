@@ -29,6 +29,16 @@ pub struct OscController {
     /// Status of the last tick.
     pub status: Option<OscStatus>,
     held: bool,
+    /// Wall time of every tick (s), for the summary's statistics.
+    tick_times: Vec<f64>,
+}
+
+/// Median, 99th percentile and maximum of `times` (s), in µs.
+pub fn time_stats(times: &[f64]) -> serde_json::Value {
+    let mut t: Vec<f64> = times.iter().map(|x| x * 1e6).collect();
+    t.sort_by(f64::total_cmp);
+    let pick = |p: f64| t.get(((t.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(0.0);
+    serde_json::json!({ "ticks": t.len(), "p50_us": pick(0.5), "p99_us": pick(0.99), "max_us": t.last().copied().unwrap_or(0.0) })
 }
 
 fn v3(a: &[f64; 3]) -> Vector3<f64> {
@@ -182,6 +192,7 @@ pub fn build(
         failures: 0,
         status: None,
         held: false,
+        tick_times: Vec::new(),
     })
 }
 
@@ -229,7 +240,23 @@ impl OscController {
 }
 
 impl Controller for OscController {
+    fn report(&self) -> Option<serde_json::Value> {
+        Some(serde_json::json!({
+            "osc_tick": time_stats(&self.tick_times),
+            "qp_failures": self.failures,
+        }))
+    }
+
     fn tick(&mut self, obs: &Observation) -> &[f64] {
+        let start = std::time::Instant::now();
+        self.tick_inner(obs);
+        self.tick_times.push(start.elapsed().as_secs_f64());
+        &self.u
+    }
+}
+
+impl OscController {
+    fn tick_inner(&mut self, obs: &Observation) {
         self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
         if !self.held {
             // Kinematics first so the held outputs are those of the measured state.
@@ -253,6 +280,5 @@ impl Controller for OscController {
                 self.status = Some(OscStatus::Failed);
             }
         }
-        &self.u
     }
 }

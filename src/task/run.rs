@@ -81,6 +81,8 @@ pub struct Summary {
     pub faults: Vec<String>,
     /// The run folder, if files were written.
     pub run_dir: Option<String>,
+    /// What the controller measured (tracking errors, solver statistics).
+    pub controller: Option<serde_json::Value>,
 }
 
 /// What a free object did in a run.
@@ -220,6 +222,7 @@ pub fn simulate(
             .collect(),
         faults: Vec::new(),
         run_dir: None,
+        controller: None,
     };
     let mut active: Vec<bool> = vec![false; pushes.len()];
     let mut forces = Vec::with_capacity(pushes.len());
@@ -335,6 +338,7 @@ pub fn simulate(
         0.0
     };
     s.max_contact_slip = slip.iter().copied().fold(0.0, f64::max);
+    s.controller = ctrl.report();
     Ok((s, sim))
 }
 
