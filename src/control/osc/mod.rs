@@ -9,6 +9,7 @@
 //! open); the QP ([`qp`]); its solution's torques `u`.
 
 pub mod clarabel;
+pub mod impact_invariant;
 pub mod objective;
 pub mod qp;
 
