@@ -8,17 +8,34 @@
 use ctl::task::run::{simulate, Ending, RunOptions, Summary};
 
 fn run(task: &str, duration: f64) -> Summary {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks").join(task);
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tasks")
+        .join(task);
     let task = ctl::config::load_task(&path, &[]).expect("task loads");
-    let opts = RunOptions { duration: Some(duration), ..RunOptions::default() };
+    let opts = RunOptions {
+        duration: Some(duration),
+        ..RunOptions::default()
+    };
     simulate(&task, &opts, &mut ()).expect("runs").0
 }
 
 fn landing_physics(s: &Summary) {
     assert_eq!(s.ending, Ending::Completed);
-    assert!(s.max_loop_closure_error < 1e-4, "loop error {}", s.max_loop_closure_error);
-    assert!(s.max_contact_slip < 0.01, "feet slid {}", s.max_contact_slip);
-    assert!(s.max_penetration < 2e-3, "penetration {}", s.max_penetration);
+    assert!(
+        s.max_loop_closure_error < 1e-4,
+        "loop error {}",
+        s.max_loop_closure_error
+    );
+    assert!(
+        s.max_contact_slip < 0.01,
+        "feet slid {}",
+        s.max_contact_slip
+    );
+    assert!(
+        s.max_penetration < 2e-3,
+        "penetration {}",
+        s.max_penetration
+    );
     // It did land: the feet carried the robot.
     assert!(s.max_penetration > 1e-5);
     assert_eq!(s.nonconverged_steps, 0);
@@ -29,8 +46,16 @@ fn cassie_drop_stays_upright_for_5_s_with_closed_loops_and_planted_feet() {
     let s = run("cassie_drop.toml", 5.0);
     assert_eq!(s.steps, 5000);
     landing_physics(&s);
-    assert!(s.min_base_height.unwrap() > 0.9, "sank: {:?}", s.min_base_height);
-    assert!(s.max_base_tilt_deg.unwrap() < 5.0, "tilted {:?}", s.max_base_tilt_deg);
+    assert!(
+        s.min_base_height.unwrap() > 0.9,
+        "sank: {:?}",
+        s.min_base_height
+    );
+    assert!(
+        s.max_base_tilt_deg.unwrap() < 5.0,
+        "tilted {:?}",
+        s.max_base_tilt_deg
+    );
 }
 
 #[test]
@@ -38,5 +63,9 @@ fn cassie_drop_under_joint_pd_lands_with_closed_loops_planted_feet_and_shallow_c
     let s = run("cassie_drop_pd.toml", 0.5);
     assert_eq!(s.steps, 500);
     landing_physics(&s);
-    assert!(s.min_base_height.unwrap() > 0.8, "sank: {:?}", s.min_base_height);
+    assert!(
+        s.min_base_height.unwrap() > 0.8,
+        "sank: {:?}",
+        s.min_base_height
+    );
 }

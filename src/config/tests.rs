@@ -156,8 +156,11 @@ fn overrides_change_values_before_checking() {
 
 #[test]
 fn override_of_unknown_path_is_an_error_naming_it() {
-    let e = load_task(repo("tasks/cassie_drop_pd.toml"), &set(&[("sim.dtt", "0.1")]))
-        .expect_err("unknown key");
+    let e = load_task(
+        repo("tasks/cassie_drop_pd.toml"),
+        &set(&[("sim.dtt", "0.1")]),
+    )
+    .expect_err("unknown key");
     let m = messages(&e);
     assert_eq!(m.len(), 1, "{m:?}");
     assert!(
@@ -230,7 +233,11 @@ fn override_paths_resolve_against_the_current_folder() {
 
 #[test]
 fn resolved_task_round_trips_through_toml() {
-    let t = load_task(repo("tasks/cassie_drop_pd.toml"), &set(&[("sim.seed", "7")])).expect("valid");
+    let t = load_task(
+        repo("tasks/cassie_drop_pd.toml"),
+        &set(&[("sim.seed", "7")]),
+    )
+    .expect("valid");
     let text = t.resolved_toml().expect("serializes");
     let back: TaskConfig = toml::from_str(&text).expect("parses back");
     assert_eq!(back.sim.seed, 7);

@@ -9,6 +9,7 @@ pub mod controller;
 pub mod logging;
 pub mod osc;
 pub mod run;
+pub mod walk;
 
 use crate::config::{self, ContactLawKind, LoadedTask, ObjectShape, RobotConfig, WorldConfig};
 use crate::model::constraints::{BodyPoint, Distance};

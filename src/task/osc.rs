@@ -37,7 +37,11 @@ pub struct OscController {
 pub fn time_stats(times: &[f64]) -> serde_json::Value {
     let mut t: Vec<f64> = times.iter().map(|x| x * 1e6).collect();
     t.sort_by(f64::total_cmp);
-    let pick = |p: f64| t.get(((t.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(0.0);
+    let pick = |p: f64| {
+        t.get(((t.len() as f64 - 1.0) * p).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
     serde_json::json!({ "ticks": t.len(), "p50_us": pick(0.5), "p99_us": pick(0.99), "max_us": t.last().copied().unwrap_or(0.0) })
 }
 
@@ -89,14 +93,15 @@ pub fn build(
             CfgKind::Translational => {
                 let p = o.point.map(|p| v3(&p)).unwrap_or_else(Vector3::zeros);
                 let point = BodyPoint::new(&m, &frame()?, &p).map_err(merr)?;
-                let relative_to =
-                    match &o.relative_to {
-                        Some(r) if r == crate::config::STANCE_FOOT => return Err(setup(format!(
+                let relative_to = match &o.relative_to {
+                    Some(r) if r == crate::config::STANCE_FOOT => {
+                        return Err(setup(format!(
                             "objective `{name}`: relative to the stance foot needs the running FSM"
-                        ))),
-                        Some(r) => Some(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?),
-                        None => None,
-                    };
+                        )))
+                    }
+                    Some(r) => Some(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?),
+                    None => None,
+                };
                 ObjectiveKind::Translational { point, relative_to }
             }
             CfgKind::Rotational => {

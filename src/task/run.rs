@@ -142,7 +142,7 @@ pub fn simulate(
     observer: &mut dyn Observer,
 ) -> Result<(Summary, Simulator), TaskError> {
     let m = build_sim_model(task)?;
-    let (q0, v0) = initial_state(task, &m)?;
+    let (mut q0, mut v0) = initial_state(task, &m)?;
     let world = build_world(task, m)?;
     let objects = &task.task.world.objects;
     // The robot's bodies come first, then one body per object.
@@ -153,7 +153,32 @@ pub fn simulate(
         .iter()
         .map(|a| (a.name.clone(), a.joint.clone()))
         .collect();
-    let mut ctrl = controller::build(task, &world.model.q_names, &world.model.v_names, &actuators)?;
+    let gait = task
+        .task
+        .controller
+        .osc
+        .as_ref()
+        .is_some_and(|o| o.reference == "gait");
+    let mut ctrl: Box<dyn controller::Controller> = if gait {
+        // The walk starts on its gait (Diss. 4.4.1), swing foot perturbed if asked.
+        let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
+        let w = super::walk::build(task, &world.model.q_names, &world.model.v_names, &names)?;
+        let dvz = task
+            .task
+            .controller
+            .osc
+            .as_ref()
+            .and_then(|o| o.swing_foot_vz_perturbation);
+        (q0, v0) = super::walk::initial_state(
+            &w,
+            &world.model.q_names,
+            &world.model.v_names,
+            dvz.unwrap_or(0.0),
+        )?;
+        Box::new(w)
+    } else {
+        controller::build(task, &world.model.q_names, &world.model.v_names, &actuators)?
+    };
     let dt = world.dt;
     let floating = world.model.bodies[..robot_bodies]
         .iter()
