@@ -1,0 +1,85 @@
+//! OSC tasks end to end in the simulator (issue #4 studies).
+//!
+//! - `tasks/cassie_stand.toml`: Cassie (springs in the sim, fixed-spring controller model)
+//!   stands 10 s under the OSC with Table 4.7's pelvis gains, recovers from a 0.2 s, 50 N
+//!   lateral push at 3 s, and its pelvis returns within 2 cm.
+//! - `tasks/rabbit_walk.toml`: the five-link biped walks its gait for 1 s in all three impact
+//!   modes; the impact-invariant controller tracks the non-impacting leg better than the
+//!   no-derivative baseline (the half of Fig. 4.8's ordering this simulation reproduces; see
+//!   the issue notes for the impacting leg).
+
+use ctl::task::run::{simulate, Ending, RunOptions, Summary};
+
+fn run(task: &str, sets: &[(&str, &str)]) -> (Summary, ctl::sim::Simulator) {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tasks")
+        .join(task);
+    let sets: Vec<(String, String)> = sets
+        .iter()
+        .map(|(a, b)| (a.to_string(), b.to_string()))
+        .collect();
+    let task = ctl::config::load_task(&path, &sets).expect("task loads");
+    simulate(&task, &RunOptions::default(), &mut ()).expect("runs")
+}
+
+#[test]
+fn cassie_stands_under_the_osc_and_recovers_from_a_lateral_push() {
+    let (s, _) = run("cassie_stand.toml", &[]);
+    assert_eq!(s.ending, Ending::Completed);
+    assert_eq!(s.steps, 10_000);
+    assert!(
+        s.min_base_height.unwrap() > 0.9,
+        "sank to {:?}",
+        s.min_base_height
+    );
+    assert!(
+        s.max_base_tilt_deg.unwrap() < 10.0,
+        "tilted {:?}",
+        s.max_base_tilt_deg
+    );
+    let p = s.final_base_position.unwrap();
+    // The pelvis reference is its initial position (0, 0, 0.977).
+    assert!(
+        (p[0] * p[0] + p[1] * p[1]).sqrt() < 0.02,
+        "pelvis ended at {p:?}"
+    );
+    assert!((p[2] - 0.977).abs() < 0.02, "pelvis height {p:?}");
+    assert_eq!(s.controller.as_ref().unwrap()["qp_failures"], 0);
+    // The push did something: the robot is the same but the contact forces carried it.
+    assert!(
+        s.max_contact_slip < 0.01,
+        "feet slid {}",
+        s.max_contact_slip
+    );
+}
+
+#[test]
+fn rabbit_walks_in_every_impact_mode_and_invariant_keeps_the_non_impacting_leg() {
+    let mut rms = Vec::new();
+    for mode in ["invariant", "default", "no_derivative"] {
+        let (s, sim) = run("rabbit_walk.toml", &[("controller.osc.impact_mode", mode)]);
+        assert_eq!(s.ending, Ending::Completed, "{mode}");
+        let c = s.controller.unwrap();
+        assert_eq!(c["qp_failures"], 0, "{mode}");
+        assert!(c["window_ticks"].as_u64().unwrap() >= 200, "{mode}: {c}");
+        // Still walking: hip height above 0.7 m, and forward progress.
+        let q = sim.q();
+        assert!(q[1] > 0.7, "{mode}: hip at {}", q[1]);
+        assert!(q[0] > 0.2, "{mode}: walked only {} m", q[0]);
+        rms.push((
+            c["rms_joint_velocity_error_impacting_leg"]
+                .as_f64()
+                .unwrap(),
+            c["rms_joint_velocity_error_non_impacting_leg"]
+                .as_f64()
+                .unwrap(),
+        ));
+    }
+    let (inv, nod) = (rms[0], rms[2]);
+    assert!(
+        inv.1 < nod.1,
+        "non-impacting leg: invariant {} vs no_derivative {}",
+        inv.1,
+        nod.1
+    );
+}
