@@ -94,6 +94,7 @@ impl Objective {
 
     /// Evaluates `J_y`, `J̇_y v`, the position error and `ẏ` at the state of `data`
     /// (velocity kinematics must be current) against `reference`.
+    #[allow(clippy::too_many_arguments)]
     pub fn evaluate(
         &self,
         model: &Model,
@@ -167,7 +168,7 @@ impl Objective {
                     }
                     let p = data.r_wb[i] * (b.inertia.h / m) + data.p_wb[i];
                     jacobian::translational(model, data, Some(i), &p, scratch, 0, 1.0);
-                    out.j += &scratch.rows(0, 3) * m;
+                    out.j += scratch.rows(0, 3) * m;
                     jdv += jacobian::point_jdot_v(data, Some(i), &p) * m;
                     c += p * m;
                     total += m;
