@@ -6,9 +6,10 @@
 //! Data flow (see `ARCHITECTURE.md`): config (TOML, validated) -> models (controller model,
 //! simulation world) -> pipeline (FSM, references, OSC, C3) -> plant (simulator | endpoint) -> log.
 //!
-//! Layers, lowest first: [`model`] (spatial algebra, URDF, dynamics) < [`sim`] < [`config`] <
-//! [`task`] < [`cli`]. Lower layers never import higher ones (`tests/layering.rs`). [`log`] (the
-//! MCAP run recorder) imports nothing of the crate, so every layer may use it.
+//! Layers, lowest first: [`model`] (spatial algebra, URDF, dynamics) < [`sim`], [`control`] <
+//! [`config`] < [`task`] < [`cli`]. Lower layers never import higher ones (`tests/layering.rs`);
+//! `sim` and `control` use only `model` and `plant`. [`log`] (the MCAP run recorder) imports
+//! nothing of the crate, so every layer may use it.
 //!
 //! Conventions: SI units. Floating base q = [qw, qx, qy, qz, x, y, z] and
 //! v = [ωx, ωy, ωz, vx, vy, vz], angular and linear velocity both in the world frame (Diss. 3.1.1).
@@ -17,6 +18,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod control;
 pub mod log;
 pub mod model;
 pub mod plant;
