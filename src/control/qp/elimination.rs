@@ -137,28 +137,17 @@ impl Elimination {
                     break;
                 }
             }
-            // threshold pivot: shortest support among the large enough columns
-            let pick = |norms: &[f64], bottom: &[usize], big: f64| {
-                let mut p = usize::MAX;
-                for j in k..m {
-                    if norms[j] >= threshold * big
-                        && (p == usize::MAX
-                            || bottom[j] < bottom[p]
-                            || (bottom[j] == bottom[p] && norms[j] > norms[p]))
-                    {
-                        p = j;
-                    }
-                }
-                p
-            };
-            let mut p = pick(&self.norms, &self.bottom, self.norms[jmax]);
-            if p == usize::MAX || column_norm2(t, n, m, k, p) < 0.5 * threshold * self.norms[jmax] {
-                // stale downdates: recompute and pick again
-                exact_norms(t, n, m, k, &mut self.norms, &mut self.norms0);
-                jmax = argmax(&self.norms[k..m]) + k;
-                p = pick(&self.norms, &self.bottom, self.norms[jmax]);
-                if p == usize::MAX {
-                    p = jmax;
+            // threshold pivot: shortest support among the large enough columns (the downdated
+            // norms are trusted as in LAPACK `dgeqp3`: one that lost eight digits to
+            // cancellation was recomputed when it was downdated)
+            let big = threshold * self.norms[jmax];
+            let mut p = jmax;
+            for j in k..m {
+                if self.norms[j] >= big
+                    && (self.bottom[j] < self.bottom[p]
+                        || (self.bottom[j] == self.bottom[p] && self.norms[j] > self.norms[p]))
+                {
+                    p = j;
                 }
             }
             if p != k {
@@ -288,9 +277,14 @@ impl Elimination {
     }
 }
 
-/// ‖t[k.., j]‖² of the row-major n × m buffer `t`.
+/// ‖t[k.., j]‖² of the row-major n × m buffer `t` (four accumulators).
 fn column_norm2(t: &[f64], n: usize, m: usize, k: usize, j: usize) -> f64 {
-    (k..n).map(|i| t[i * m + j] * t[i * m + j]).sum()
+    let mut acc = [0.0; 4];
+    for (c, i) in (k..n).enumerate() {
+        let a = t[i * m + j];
+        acc[c % 4] += a * a;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3])
 }
 
 /// Exact remaining norms² (rows k..) of columns k.., accumulated along the rows.
