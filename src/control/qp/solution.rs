@@ -82,7 +82,9 @@ pub struct QpSolution {
     pub status: QpStatus,
     /// Why, when `status` is not `Solved`.
     pub reason: Option<QpReason>,
-    /// Primal solution (n). Zero after `NonFiniteInput`.
+    /// Primal solution (n). After `Infeasible` or `NumericalError` it is the particular
+    /// solution x_p of the equalities when they were eliminated, else 0, and the multipliers
+    /// and the active set are 0/empty.
     pub x: DVector<f64>,
     /// Equality multipliers (m_eq). When A_eq is rank deficient they are not unique; the
     /// redundant rows (those the pivoted QR left out) get 0.

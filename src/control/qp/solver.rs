@@ -112,7 +112,9 @@ impl QpSolver {
     }
 
     /// Start the next solve from this active set (e.g. a guess after a contact switch); rows
-    /// out of range or at an infinite bound are ignored, the others verified as usual.
+    /// out of range or at an infinite bound are ignored, the others verified as usual. Used
+    /// only when [`QpSettings::warm_start`] is on (as is the previous solve's active set,
+    /// which a solve that does not end `Solved` leaves in place).
     pub fn set_warm_start(&mut self, active: &[ActiveConstraint]) {
         self.warm.clear();
         self.warm.extend_from_slice(active);
@@ -152,8 +154,9 @@ impl QpSolver {
             sol.y_in.fill(0.0);
             sol.active_set.clear();
         }
-        self.warm.clear();
+        // the next warm start: this active set, or the last good one after a failed solve
         if self.settings.warm_start && sol.status == QpStatus::Solved {
+            self.warm.clear();
             self.warm.extend_from_slice(&sol.active_set);
         }
         &self.solution

@@ -316,6 +316,8 @@ fn non_finite_input_is_a_numerical_error() {
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let base = random_qp(&mut rng, 6, 2, 0, 5);
     let mut solver = QpSolver::new(QpSettings::default()).unwrap();
+    let first = solver.solve(&base).clone();
+    assert!(!first.active_set.is_empty());
     for case in 0..7 {
         let mut qp = base.clone();
         match case {
@@ -338,6 +340,11 @@ fn non_finite_input_is_a_numerical_error() {
             .all(|v| *v == 0.0));
         assert_eq!(solve_reference(&qp).status, QpStatus::NumericalError);
     }
+    // the failed solves kept the last good warm start: the next solve needs no change
+    let again = solver.solve(&base).clone();
+    assert_eq!(again.iterations, 0);
+    assert_eq!(again.warm_start_kept, first.active_set.len());
+    assert!(rel(&again.x, &first.x) < 1e-12);
     // infinite bounds are not an error
     let mut qp = base.clone();
     qp.l_mut().fill(f64::NEG_INFINITY);
