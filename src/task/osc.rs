@@ -7,7 +7,8 @@ use super::controller::Controller;
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, ObjectiveKind as CfgKind};
 use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
-use crate::control::osc::{clarabel, Osc, OscActuator, OscSettings, OscStatus, TickInput};
+use crate::control::osc::qp::OscQpSolver;
+use crate::control::osc::{Osc, OscActuator, OscSettings, OscStatus, TickInput};
 use crate::model::constraints::{BodyPoint, Distance};
 use crate::model::{jacobian, Model};
 use crate::plant::Observation;
@@ -31,6 +32,7 @@ pub struct OscController {
     held: bool,
     /// Wall time of every tick (s), for the summary's statistics.
     tick_times: Vec<f64>,
+    qp: OscQpSolver,
 }
 
 /// Median, 99th percentile and maximum of `times` (s), in µs.
@@ -198,6 +200,7 @@ pub fn build(
         status: None,
         held: false,
         tick_times: Vec::new(),
+        qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
     })
 }
 
@@ -249,6 +252,7 @@ impl Controller for OscController {
         Some(serde_json::json!({
             "osc_tick": time_stats(&self.tick_times),
             "qp_failures": self.failures,
+            "qp_fallbacks_to_clarabel": self.qp.fallbacks,
         }))
     }
 
@@ -271,7 +275,7 @@ impl OscController {
         }
         self.osc.update(&self.q, &self.v, &self.input);
         self.osc.build(&self.v, &self.input);
-        match clarabel::solve(&self.osc.qp) {
+        match self.qp.solve(&self.osc.qp) {
             Ok(x) => {
                 self.osc.read_solution(&x, &self.input);
                 self.status = Some(OscStatus::Solved);

@@ -17,7 +17,8 @@ use crate::control::osc::impact_invariant::{
     ImpactTiming,
 };
 use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
-use crate::control::osc::{clarabel, Osc, OscActuator, OscSettings, TickInput};
+use crate::control::osc::qp::OscQpSolver;
+use crate::control::osc::{Osc, OscActuator, OscSettings, TickInput};
 use crate::model::constraints::BodyPoint;
 use crate::model::Model;
 use crate::plant::Observation;
@@ -66,6 +67,7 @@ pub struct WalkController {
     failures: u64,
     tick_times: Vec<f64>,
     mode: ImpactMode,
+    qp: OscQpSolver,
 }
 
 fn leg_joints(leg: Leg) -> [usize; 2] {
@@ -235,6 +237,7 @@ pub fn build(
         failures: 0,
         tick_times: Vec::new(),
         mode,
+        qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
     })
 }
 
@@ -306,7 +309,7 @@ impl WalkController {
             }
         }
         self.osc.build(&obs.v, &self.input);
-        match clarabel::solve(&self.osc.qp) {
+        match self.qp.solve(&self.osc.qp) {
             Ok(x) => {
                 self.osc.read_solution(&x, &self.input);
                 let u = self.osc.torques();
@@ -334,6 +337,7 @@ impl Controller for WalkController {
             "rms_joint_velocity_error_non_impacting_leg": self.non_impacting.value(),
             "window_ticks": self.window_ticks,
             "qp_failures": self.failures,
+            "qp_fallbacks_to_clarabel": self.qp.fallbacks,
             "osc_tick": time_stats(&self.tick_times),
         }))
     }

@@ -67,3 +67,46 @@ impl QpData {
         worst.max(0.0)
     }
 }
+
+/// Solves OSC QPs: the dense warm-started active-set solver ([`crate::control::qp`]), with
+/// clarabel ([`super::clarabel`]) as the fallback when it does not report `Solved`.
+#[derive(Debug)]
+pub struct OscQpSolver {
+    dense: crate::control::qp::DenseQp,
+    solver: crate::control::qp::QpSolver,
+    /// Solves that needed the clarabel fallback.
+    pub fallbacks: u64,
+}
+
+impl OscQpSolver {
+    /// A solver with default settings (warm start on).
+    pub fn new() -> Result<Self, crate::control::qp::QpError> {
+        Ok(Self {
+            dense: crate::control::qp::DenseQp::new(0, 0, 0),
+            solver: crate::control::qp::QpSolver::new(crate::control::qp::QpSettings::default())?,
+            fallbacks: 0,
+        })
+    }
+
+    /// Solves `qp`: the primal solution, or the reason no solver could.
+    pub fn solve(&mut self, qp: &QpData) -> Result<DVector<f64>, String> {
+        let (n, m_eq, m_in) = (qp.p.nrows(), qp.a_eq.nrows(), qp.a_in.nrows());
+        if self.dense.shape() != (n, m_eq, m_in) {
+            self.dense.resize(n, m_eq, m_in);
+            self.solver.clear_warm_start();
+        }
+        self.dense.P_mut().copy_from(&qp.p);
+        self.dense.q_mut().copy_from(&qp.q);
+        self.dense.A_eq_mut().copy_from(&qp.a_eq);
+        self.dense.b_eq_mut().copy_from(&qp.b_eq);
+        self.dense.A_in_mut().copy_from(&qp.a_in);
+        self.dense.l_mut().copy_from(&qp.l_in);
+        self.dense.u_mut().copy_from(&qp.u_in);
+        let sol = self.solver.solve(&self.dense);
+        if sol.status == crate::control::qp::QpStatus::Solved {
+            return Ok(sol.x.clone());
+        }
+        self.fallbacks += 1;
+        super::clarabel::solve(qp)
+    }
+}
