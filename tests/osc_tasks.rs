@@ -83,3 +83,58 @@ fn rabbit_walks_in_every_impact_mode_and_invariant_keeps_the_non_impacting_leg()
         nod.1
     );
 }
+
+#[test]
+fn inspect_osc_qp_writes_the_tick_qp_and_both_solvers_agree_on_it() {
+    use ctl::control::qp::{solve_reference, DenseQp, QpSettings, QpSolver, QpStatus};
+    use nalgebra::{DMatrix, DVector};
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_ctl"))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .args(["inspect", "osc-qp", "tasks/cassie_stand.toml", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let d: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (n, meq, min) = (
+        d["n"].as_u64().unwrap() as usize,
+        d["n_eq"].as_u64().unwrap() as usize,
+        d["n_in"].as_u64().unwrap() as usize,
+    );
+    // Cassie standing: v̇ 18, u 10, λ 12, λ_h 2, slack 12; dynamics 18 + loops 2 + no-slip 12.
+    assert_eq!((n, meq, min), (54, 32, 30));
+    let mat = |v: &serde_json::Value, r: usize, c: usize| {
+        DMatrix::from_fn(r, c, |i, j| v[i][j].as_f64().unwrap())
+    };
+    let vec = |v: &serde_json::Value, k: usize| {
+        DVector::from_fn(k, |i, _| {
+            let x = v[i].as_f64().unwrap();
+            if x.abs() >= 1e30 {
+                x.signum() * f64::INFINITY
+            } else {
+                x
+            }
+        })
+    };
+    let qp = DenseQp::from_parts(
+        mat(&d["P"], n, n),
+        vec(&d["q"], n),
+        mat(&d["A_eq"], meq, n),
+        vec(&d["b_eq"], meq),
+        mat(&d["A_in"], min, n),
+        vec(&d["l"], min),
+        vec(&d["u"], min),
+    )
+    .unwrap();
+    let mut solver = QpSolver::new(QpSettings::default()).unwrap();
+    let ours = solver.solve(&qp).clone();
+    assert_eq!(ours.status, QpStatus::Solved);
+    let reference = solve_reference(&qp);
+    let rel = (ours.objective - reference.objective).abs() / reference.objective.abs().max(1.0);
+    assert!(
+        rel < 1e-6,
+        "objective {} vs clarabel {}",
+        ours.objective,
+        reference.objective
+    );
+    assert!(qp.max_violation(&ours.x, 1e20) < 1e-8);
+}

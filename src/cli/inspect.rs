@@ -33,6 +33,16 @@ pub enum InspectCommand {
         #[arg(long)]
         json: bool,
     },
+    /// The OSC quadratic program of a task's first control tick (at its initial state), as JSON:
+    /// `minimize ½ xᵀPx + qᵀx s.t. A_eq x = b_eq, l ≤ A_in x ≤ u` (dense; ±inf written as ±1e30),
+    /// so the same instance can be timed with other solvers.
+    OscQp {
+        /// The task TOML (with `[controller] kind = "osc"`).
+        task: PathBuf,
+        /// Kept for symmetry with `model`; the output is always JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn parse_vec(text: &str, names: &[String], base: &mut DVector<f64>) -> Result<(), String> {
@@ -74,13 +84,16 @@ fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
 
 /// Runs `ctl inspect`.
 pub fn run(cmd: InspectCommand) -> ExitCode {
-    let InspectCommand::Model {
-        robot,
-        q,
-        v,
-        pose,
-        json,
-    } = cmd;
+    let (robot, q, v, pose, json) = match cmd {
+        InspectCommand::Model {
+            robot,
+            q,
+            v,
+            pose,
+            json,
+        } => (robot, q, v, pose, json),
+        InspectCommand::OscQp { task, .. } => return osc_qp(&task),
+    };
     let cfg = match config::load_robot(&robot) {
         Ok(c) => c,
         Err(e) => {
@@ -214,6 +227,54 @@ fn emit(text: &str) -> ExitCode {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: writing output: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn osc_qp(path: &std::path::Path) -> ExitCode {
+    use crate::plant::Plant;
+    use crate::task::controller::Controller;
+    let task = match config::load_task(path, &[]) {
+        Ok(t) => t,
+        Err(e) => {
+            eprint!("{}", config::render_all(&e));
+            return ExitCode::from(2);
+        }
+    };
+    let built = (|| -> Result<serde_json::Value, crate::task::TaskError> {
+        let m = crate::task::build_sim_model(&task)?;
+        let (q0, v0) = crate::task::initial_state(&task, &m)?;
+        let world = crate::task::build_world(&task, m)?;
+        let acts: Vec<String> = task
+            .robot
+            .actuators
+            .iter()
+            .map(|a| a.name.clone())
+            .collect();
+        let mut c =
+            crate::task::osc::build(&task, &world.model.q_names, &world.model.v_names, &acts)?;
+        let sim = crate::sim::Simulator::new(world, q0, v0)
+            .map_err(|e| crate::task::TaskError::Setup(e.to_string()))?;
+        c.tick(&sim.observe());
+        let qp = &c.osc().qp;
+        let fin = |x: f64| x.clamp(-1e30, 1e30);
+        Ok(json!({
+            "task": task.task.name,
+            "form": "minimize 0.5 x^T P x + q^T x s.t. A_eq x = b_eq, l <= A_in x <= u; |bound| = 1e30 means unbounded",
+            "layout": "x = [vdot (nv), u (nu), lambda_c (3 or 2 per active contact), lambda_h (nh), slack (soft no-slip)]",
+            "n": qp.p.nrows(), "n_eq": qp.a_eq.nrows(), "n_in": qp.a_in.nrows(),
+            "P": rows(&qp.p), "q": qp.q.as_slice(), "A_eq": rows(&qp.a_eq), "b_eq": qp.b_eq.as_slice(),
+            "A_in": rows(&qp.a_in),
+            "l": qp.l_in.iter().map(|&x| fin(x)).collect::<Vec<_>>(),
+            "u": qp.u_in.iter().map(|&x| fin(x)).collect::<Vec<_>>(),
+            "x": c.osc().torques().as_slice(),
+        }))
+    })();
+    match built {
+        Ok(v) => emit(&(serde_json::to_string_pretty(&v).unwrap_or_default() + "\n")),
+        Err(e) => {
+            eprintln!("error: {e}");
             ExitCode::from(2)
         }
     }
