@@ -159,25 +159,8 @@ pub fn build(
             length: l.length,
         });
     }
-    let mut osc_acts = Vec::new();
-    for a in &robot.actuators {
-        osc_acts.push(OscActuator {
-            v_idx: m.joint_v_index(&a.joint).map_err(merr)?,
-            u_min: a.torque_min(),
-            u_max: a.u_max,
-        });
-    }
-    let to_plant = actuators
-        .iter()
-        .map(|n| robot.actuators.iter().position(|a| &a.name == n))
-        .collect();
-    let settings = OscSettings {
-        w_input: g.w_input.unwrap_or(1e-6),
-        w_accel: DVector::from_element(m.nv, g.w_accel.unwrap_or(1e-4)),
-        w_lambda: cfg.w_lambda.or(g.w_lambda).unwrap_or(1e-1),
-        mu: g.mu,
-        w_soft_constraint: cfg.w_soft_constraint.or(g.w_soft_constraint),
-    };
+    let (osc_acts, to_plant) = osc_actuators(robot, &m, actuators)?;
+    let settings = osc_settings(g, cfg, m.nv);
     let map = CoordinateMap::new(q_names, v_names, &m)?;
     let (nq, nv, nobj, nc) = (m.nq, m.nv, objectives.len(), contacts.len());
     let input = TickInput {
@@ -202,6 +185,47 @@ pub fn build(
         tick_times: Vec::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
     })
+}
+
+/// The OSC's actuators (controller robot order, with torque bounds) and, for each plant
+/// actuator (by name), the index of the OSC actuator that drives it.
+pub(crate) fn osc_actuators(
+    robot: &crate::config::RobotConfig,
+    m: &Model,
+    plant_actuators: &[String],
+) -> Result<(Vec<OscActuator>, Vec<Option<usize>>), TaskError> {
+    let mut acts = Vec::new();
+    for a in &robot.actuators {
+        let v_idx = m
+            .joint_v_index(&a.joint)
+            .map_err(|e| TaskError::Setup(format!("{}: {e}", robot.source.display())))?;
+        acts.push(OscActuator {
+            v_idx,
+            u_min: a.torque_min(),
+            u_max: a.u_max,
+        });
+    }
+    let to_plant = plant_actuators
+        .iter()
+        .map(|n| robot.actuators.iter().position(|a| &a.name == n))
+        .collect();
+    Ok((acts, to_plant))
+}
+
+/// The QP's regularisation and friction (Tables 4.6, 4.8) from the gains file, with the task's
+/// `w_lambda` / `w_soft_constraint` overrides; W_u 1e-6, W_acc 1e-4, W_λ 1e-1 when unset.
+pub(crate) fn osc_settings(
+    g: &crate::config::OscGains,
+    cfg: &crate::config::OscControllerConfig,
+    nv: usize,
+) -> OscSettings {
+    OscSettings {
+        w_input: g.w_input.unwrap_or(1e-6),
+        w_accel: DVector::from_element(nv, g.w_accel.unwrap_or(1e-4)),
+        w_lambda: cfg.w_lambda.or(g.w_lambda).unwrap_or(1e-1),
+        mu: g.mu,
+        w_soft_constraint: cfg.w_soft_constraint.or(g.w_soft_constraint),
+    }
 }
 
 impl OscController {

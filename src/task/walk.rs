@@ -18,7 +18,7 @@ use crate::control::osc::impact_invariant::{
 };
 use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
-use crate::control::osc::{Osc, OscActuator, OscSettings, TickInput};
+use crate::control::osc::{Osc, TickInput};
 use crate::model::constraints::BodyPoint;
 use crate::model::Model;
 use crate::plant::Observation;
@@ -156,18 +156,7 @@ pub fn build(
             .map_err(merr)?,
         );
     }
-    let mut acts = Vec::new();
-    for a in &robot.actuators {
-        acts.push(OscActuator {
-            v_idx: m.joint_v_index(&a.joint).map_err(merr)?,
-            u_min: a.torque_min(),
-            u_max: a.u_max,
-        });
-    }
-    let to_plant = actuators
-        .iter()
-        .map(|n| robot.actuators.iter().position(|a| &a.name == n))
-        .collect();
+    let (acts, to_plant) = super::osc::osc_actuators(robot, &m, actuators)?;
     let mut plant_joints = [(0, 0); 4];
     for (k, j) in FIVE_LINK_JOINTS.iter().enumerate() {
         let iq = q_names
@@ -206,13 +195,7 @@ pub fn build(
         },
     )
     .map_err(|e| setup(e.to_string()))?;
-    let osc_settings = OscSettings {
-        w_input: gains.w_input.unwrap_or(1e-6),
-        w_accel: DVector::from_element(nv, gains.w_accel.unwrap_or(1e-4)),
-        w_lambda: cfg.w_lambda.or(gains.w_lambda).unwrap_or(1e-5),
-        mu: gains.mu,
-        w_soft_constraint: cfg.w_soft_constraint.or(gains.w_soft_constraint),
-    };
+    let osc_settings = super::osc::osc_settings(gains, cfg, nv);
     Ok(WalkController {
         osc: Osc::new(m, osc_settings, vec![objective], contacts, vec![], acts),
         gait,
