@@ -29,12 +29,21 @@ pub struct RunArgs {
     /// No progress bar and no summary on stderr/stdout except the run folder.
     #[arg(long)]
     quiet: bool,
+    /// Also serve the run's channels live on a Foxglove WebSocket server on localhost, paced at
+    /// real time (open ws://127.0.0.1:PORT in Foxglove).
+    #[arg(long)]
+    live: bool,
+    /// Port of the live server (0: any free port).
+    #[arg(long, default_value_t = 8765)]
+    live_port: u16,
 }
 
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
     logger: Option<RunLogger>,
     every: u64,
+    /// Wall-clock start when pacing at real time (`--live`).
+    pace: Option<std::time::Instant>,
 }
 
 impl Observer for Progress {
@@ -45,6 +54,13 @@ impl Observer for Progress {
         if let Some(b) = &self.bar {
             if sim.steps().is_multiple_of(self.every) {
                 b.set_position(sim.steps());
+            }
+        }
+        if let Some(start) = self.pace {
+            // Real time: never run ahead of the wall clock.
+            let ahead = crate::plant::Plant::time(sim) - start.elapsed().as_secs_f64();
+            if ahead > 0.0 {
+                std::thread::sleep(std::time::Duration::from_secs_f64(ahead));
             }
         }
     }
@@ -125,10 +141,30 @@ pub fn run(args: RunArgs) -> ExitCode {
         );
         b
     });
+    let live = if args.live {
+        match crate::log::live::LiveServer::start(args.live_port) {
+            Ok(server) => {
+                if !args.quiet {
+                    eprintln!(
+                        "live: Foxglove WebSocket server on ws://127.0.0.1:{}",
+                        server.port()
+                    );
+                }
+                Some(server)
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    } else {
+        None
+    };
     let mut obs = Progress {
         bar,
         logger: None,
         every: 100,
+        pace: None,
     };
     // The logger needs the simulator's world: open it on the first step.
     struct Lazy<'a> {
@@ -137,14 +173,26 @@ pub fn run(args: RunArgs) -> ExitCode {
         urdf: String,
         config: String,
         open_error: Option<String>,
+        mirror: Option<Box<dyn crate::log::recorder::Mirror>>,
     }
     impl Observer for Lazy<'_> {
         fn on_step(&mut self, sim: &Simulator, commanded: &[f64]) {
             if self.inner.logger.is_none() && self.open_error.is_none() {
-                match RunLogger::create(&self.dir.join("run.mcap"), sim, &self.urdf, &self.config) {
+                let mirror = self.mirror.take();
+                let paced = mirror.is_some();
+                match RunLogger::create(
+                    &self.dir.join("run.mcap"),
+                    sim,
+                    &self.urdf,
+                    &self.config,
+                    mirror,
+                ) {
                     Ok(mut l) => {
                         l.event(0.0, Level::Info, "run started");
                         self.inner.logger = Some(l);
+                        if paced {
+                            self.inner.pace = Some(std::time::Instant::now());
+                        }
                     }
                     Err(e) => self.open_error = Some(e.to_string()),
                 }
@@ -158,6 +206,7 @@ pub fn run(args: RunArgs) -> ExitCode {
         urdf: task.robot.urdf_text.clone(),
         config: resolved.clone(),
         open_error: None,
+        mirror: live.map(|l| Box::new(l) as Box<dyn crate::log::recorder::Mirror>),
     };
     let result = run::simulate(&task, &RunOptions::default(), &mut lazy);
     let open_error = lazy.open_error.take();

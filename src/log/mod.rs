@@ -53,6 +53,7 @@
 //! Standard topics are in [`topics`]. The message kinds and their schemas are in [`message`].
 //! This module depends on nothing else in the crate.
 
+pub mod live;
 pub mod message;
 pub mod read;
 pub mod recorder;

@@ -176,6 +176,18 @@ pub struct Recorder {
     next_flush_ns: u64,
     messages: u64,
     end_time_ns: Option<u64>,
+    /// Optional second consumer of every channel and message (the live WebSocket server).
+    mirror: Option<Box<dyn Mirror>>,
+}
+
+/// A second consumer of a recorder's channels and messages, e.g. a live Foxglove server
+/// ([`super::live::LiveServer`]). Channels are advertised as they are registered; every kept
+/// message is handed over with its simulated log time, already JSON-encoded.
+pub trait Mirror: Send {
+    /// A channel was registered (`slot` is its index in registration order).
+    fn advertise(&mut self, slot: usize, topic: &str, schema_name: &str, schema: &[u8]);
+    /// A message was written on channel `slot` at simulated time `t_ns`.
+    fn message(&mut self, slot: usize, t_ns: u64, data: &[u8]);
 }
 
 impl std::fmt::Debug for Recorder {
@@ -214,7 +226,14 @@ impl Recorder {
             next_flush_ns: flush_period_ns,
             messages: 0,
             end_time_ns: None,
+            mirror: None,
         })
+    }
+
+    /// Mirrors every channel registered and every message written from now on to `mirror`
+    /// (register channels after this call).
+    pub fn set_mirror(&mut self, mirror: Box<dyn Mirror>) {
+        self.mirror = Some(mirror);
     }
 
     /// The file being written.
@@ -273,9 +292,13 @@ impl Recorder {
             return Err(LogError::Topic(topic.to_owned()));
         }
         let sink = self.sink.as_mut().ok_or(LogError::Finished)?;
+        let schema = serde_json::to_vec(&M::schema(&layout)).map_err(LogError::Json)?;
+        if let Some(m) = self.mirror.as_mut() {
+            m.advertise(self.slots.len(), topic, M::schema_name(&layout), &schema);
+        }
         let id = sink.register(Registration {
             schema_name: M::schema_name(&layout).to_owned(),
-            schema: serde_json::to_vec(&M::schema(&layout)).map_err(LogError::Json)?,
+            schema,
             topic: topic.to_owned(),
             metadata: M::channel_metadata(&layout),
         })?;
@@ -347,8 +370,17 @@ impl Recorder {
             log_time: t_ns,
             publish_time: t_ns,
         };
+        let mirror = self.mirror.as_mut();
+        let slot_index = channel.slot;
         let len = sink
-            .write(&header, |out| M::encode(&channel.layout, t_ns, data, out))
+            .write(&header, |out| {
+                let start = out.len();
+                M::encode(&channel.layout, t_ns, data, out)?;
+                if let Some(m) = mirror {
+                    m.message(slot_index, t_ns, &out[start..]);
+                }
+                Ok(())
+            })
             .map_err(|e| e.on_topic(&channel.topic))?;
         slot.advance(t_ns);
         self.messages += 1;

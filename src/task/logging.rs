@@ -51,10 +51,14 @@ impl RunLogger {
         sim: &Simulator,
         urdf: &str,
         config: &str,
+        mirror: Option<Box<dyn crate::log::recorder::Mirror>>,
     ) -> Result<Self, LogError> {
         let w = sim.world();
         let m = &w.model;
         let mut rec = Recorder::create(path, RecorderOptions::default())?;
+        if let Some(mirror) = mirror {
+            rec.set_mirror(mirror);
+        }
         let time = rec.channel::<Time>(topics::TIME, ())?;
         let state =
             rec.channel::<State>(topics::STATE, StateLayout::new(&m.q_names, &m.v_names)?)?;
