@@ -104,6 +104,7 @@ pub struct Simulator {
     jb: DMatrix<f64>,
     jc: DMatrix<f64>,
     candidates: Vec<Candidate>,
+    contact_ids: Vec<Option<super::sap::ConstraintId>>,
     contacts: Vec<ContactReport>,
     applied: Vec<f64>,
     external: Vec<(BodyPoint, Vector3<f64>)>,
@@ -173,6 +174,7 @@ impl Simulator {
             jb: DMatrix::zeros(3, nv),
             jc: DMatrix::zeros(3, nv),
             candidates: Vec::new(),
+            contact_ids: Vec::new(),
             contacts: Vec::new(),
             applied: vec![0.0; world.actuators.len()],
             external: Vec::new(),
@@ -377,7 +379,6 @@ impl Simulator {
         }
         // 3. Constraints.
         let mut stats = StepStats::default();
-        let mut rod_ids = Vec::with_capacity(self.world.rods.len());
         for r in &self.world.rods {
             let g0 = r.distance.phi(&self.data);
             stats.max_rod_error = stats.max_rod_error.max(g0.abs());
@@ -389,7 +390,7 @@ impl Simulator {
                 0.0
             };
             let c = Holonomic::new(g0, r.stiffness, tau_r);
-            rod_ids.push(self.problem.add_constraint(c, &self.jrow).ok());
+            let _ = self.problem.add_constraint(c, &self.jrow);
         }
         if self.world.joint_limits {
             for k in 0..nv {
@@ -416,7 +417,8 @@ impl Simulator {
             }
         }
         Self::collect_candidates(&self.world, &self.data, &mut self.candidates);
-        let mut contact_ids = Vec::with_capacity(self.candidates.len());
+        let mut contact_ids = std::mem::take(&mut self.contact_ids);
+        contact_ids.clear();
         for c in &mut self.candidates {
             stats.max_penetration = stats.max_penetration.max(-c.phi);
             let w = &self.world;
@@ -481,7 +483,7 @@ impl Simulator {
         let v_next = self.solver.velocity().clone();
         // Contact forces for reports: f = R_WC γ / δt.
         self.contacts.clear();
-        for (c, id) in self.candidates.iter().zip(&contact_ids) {
+        for (c, id) in self.candidates.iter().zip(contact_ids.iter()) {
             let Some(id) = id else { continue };
             let g = self.solver.impulse(*id);
             let (gt1, gt2, gn) = if c.rows == 2 {
@@ -501,7 +503,7 @@ impl Simulator {
                 });
             }
         }
-        let _ = rod_ids;
+        self.contact_ids = contact_ids;
         // 5. Integrate on the manifold.
         if v_next.iter().all(|x| x.is_finite()) {
             self.v.copy_from(&v_next);

@@ -59,6 +59,7 @@ pub struct WalkController {
     plant_joints: [(usize, usize); 4],
     u: Vec<f64>,
     jl: DMatrix<f64>,
+    j3: DMatrix<f64>,
     jh: DMatrix<f64>,
     ydot_err: DVector<f64>,
     impacting: Rms,
@@ -212,6 +213,7 @@ pub fn build(
         plant_joints,
         u: vec![0.0; actuators.len()],
         jl: DMatrix::zeros(2, nv),
+        j3: DMatrix::zeros(3, nv),
         jh: DMatrix::zeros(0, nv),
         ydot_err: DVector::zeros(4),
         impacting: Rms::default(),
@@ -239,7 +241,8 @@ impl WalkController {
             ydot: DVector::from_column_slice(&tg.v),
             yddot: DVector::from_column_slice(&tg.vdot),
         });
-        self.input.contacts_active = vec![stance == Leg::Left, stance == Leg::Right];
+        self.input.contacts_active[0] = stance == Leg::Left;
+        self.input.contacts_active[1] = stance == Leg::Right;
         // The controller model is the plant's model (five-link: same coordinates).
         self.osc.update(&obs.q, &obs.v, &self.input);
         let ev = &self.osc.evaluations()[0];
@@ -256,15 +259,13 @@ impl WalkController {
         };
         if let Some(i) = imp {
             let foot = if i.leg == Leg::Left { 0 } else { 1 };
-            let mut j3 = DMatrix::zeros(3, self.osc.model.nv);
-            self.osc.contacts[foot].jacobian(&self.osc.model, self.osc.data(), &mut j3, 0);
-            self.jl.set_row(0, &j3.row(0));
-            self.jl.set_row(1, &j3.row(2));
+            self.osc.contacts[foot].jacobian(&self.osc.model, self.osc.data(), &mut self.j3, 0);
+            self.jl.set_row(0, &self.j3.row(0));
+            self.jl.set_row(1, &self.j3.row(2));
         }
-        let ev_j = self.osc.evaluations()[0].j.clone();
         let input = ImpactInput {
             mass: self.osc.data().mass.as_view(),
-            j_y: ev_j.as_view(),
+            j_y: self.osc.evaluations()[0].j.as_view(),
             j_lambda: self.jl.as_view(),
             j_h: self.jh.as_view(),
             v: obs.v.as_view(),

@@ -92,6 +92,7 @@ pub struct Osc {
     evals: Vec<Evaluated>,
     scratch: DMatrix<f64>,
     jc: DMatrix<f64>,
+    jh: DMatrix<f64>,
     u: DVector<f64>,
     /// Generalized accelerations of the last solution.
     pub vdot: DVector<f64>,
@@ -149,6 +150,7 @@ impl Osc {
             evals,
             scratch: DMatrix::zeros(3, nv),
             jc,
+            jh: DMatrix::zeros(1, nv),
             planar,
             model,
         }
@@ -295,13 +297,12 @@ impl Osc {
             }
         }
         // Holonomic (3.20) rows and the λ_h columns of (3.19).
-        let mut jh = DMatrix::zeros(1, nv);
         for (k, h) in self.holonomic.iter().enumerate() {
-            h.jacobian(m, &self.data, &mut jh, 0, &mut self.scratch);
+            h.jacobian(m, &self.data, &mut self.jh, 0, &mut self.scratch);
             let er = nv + k;
             for a in 0..nv {
-                qp.a_eq[(er, a)] = jh[(0, a)];
-                qp.a_eq[(a, ih + k)] = -jh[(0, a)];
+                qp.a_eq[(er, a)] = self.jh[(0, a)];
+                qp.a_eq[(a, ih + k)] = -self.jh[(0, a)];
             }
             qp.b_eq[er] = -h.jdot_v(&self.data);
         }
