@@ -60,20 +60,7 @@ pub fn build(
     actuators: &[String],
 ) -> Result<OscController, TaskError> {
     let setup = |s: String| TaskError::Setup(s);
-    let cfg = task
-        .task
-        .controller
-        .osc
-        .as_ref()
-        .ok_or_else(|| setup("no [controller.osc]".into()))?;
-    let gains = task
-        .gains
-        .as_ref()
-        .ok_or_else(|| setup("kind = \"osc\" needs a `gains` file".into()))?;
-    let g = gains
-        .osc
-        .as_ref()
-        .ok_or_else(|| setup("the gains file has no [osc] section".into()))?;
+    let (cfg, g) = osc_sections(task)?;
     let robot = task.controller_model();
     let m: Model = build_model(robot)?;
     let merr =
@@ -185,6 +172,34 @@ pub fn build(
         tick_times: Vec::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
     })
+}
+
+/// The task's `[controller.osc]` and the gains file's `[osc]`, which every OSC controller needs.
+pub(crate) fn osc_sections(
+    task: &LoadedTask,
+) -> Result<
+    (
+        &crate::config::OscControllerConfig,
+        &crate::config::OscGains,
+    ),
+    TaskError,
+> {
+    let setup = |s: &str| TaskError::Setup(s.to_string());
+    let cfg = task
+        .task
+        .controller
+        .osc
+        .as_ref()
+        .ok_or_else(|| setup("no [controller.osc]"))?;
+    let gains = task
+        .gains
+        .as_ref()
+        .ok_or_else(|| setup("kind = \"osc\" needs a `gains` file"))?;
+    let g = gains
+        .osc
+        .as_ref()
+        .ok_or_else(|| setup("the gains file has no [osc] section"))?;
+    Ok((cfg, g))
 }
 
 /// The OSC's actuators (controller robot order, with torque bounds) and, for each plant

@@ -87,12 +87,7 @@ pub fn build(
     actuators: &[String],
 ) -> Result<WalkController, TaskError> {
     let setup = TaskError::Setup;
-    let cfg = task
-        .task
-        .controller
-        .osc
-        .as_ref()
-        .ok_or_else(|| setup("no [controller.osc]".into()))?;
+    let (cfg, gains) = super::osc::osc_sections(task)?;
     let file = cfg
         .trajectory
         .as_ref()
@@ -104,11 +99,6 @@ pub fn build(
         .unwrap_or(std::path::Path::new("."));
     let traj = Trajectory::load(&base.join(file)).map_err(|e| setup(e.to_string()))?;
     let gait = PeriodicGait::new(traj).map_err(|e| setup(e.to_string()))?;
-    let gains = task
-        .gains
-        .as_ref()
-        .and_then(|g| g.osc.as_ref())
-        .ok_or_else(|| setup("the walk needs a gains file with [osc]".into()))?;
     let robot = task.controller_model();
     let m: Model = build_model(robot)?;
     let merr = |e: crate::model::ModelError| setup(format!("{}: {e}", robot.source.display()));
