@@ -53,7 +53,7 @@ fn panda(c: &mut Criterion) {
             name: "end_effector".into(),
             kind: ObjectiveKind::Translational {
                 point: ee,
-                relative_to: None,
+                relative_to: Vec::new(),
             },
             w: DVector::from_element(3, 10.0),
             kp: DVector::from_element(3, 100.0),

@@ -104,6 +104,27 @@ pub enum ObjectiveKind {
     Com,
 }
 
+/// What a translational objective is measured from: one frame, or the mean of several frames'
+/// origins.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RelativeTo {
+    /// One frame (or `"stance_foot"`).
+    One(String),
+    /// The midpoint of these frames' origins.
+    Mean(Vec<String>),
+}
+
+impl RelativeTo {
+    /// The frame names.
+    pub fn names(&self) -> Vec<&str> {
+        match self {
+            RelativeTo::One(s) => vec![s.as_str()],
+            RelativeTo::Mean(v) => v.iter().map(String::as_str).collect(),
+        }
+    }
+}
+
 /// One OSC tracking objective: output y, weight W, gains K_p, K_d (Diss. eq. 3.17-3.18).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -118,10 +139,10 @@ pub struct OscObjective {
     /// Point in `frame`, m (translational; default the frame origin).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub point: Option<[f64; 3]>,
-    /// Track the position relative to this frame's origin, or to the stance foot
-    /// (`"stance_foot"`); default: world.
+    /// Track the position relative to this frame's origin, to the midpoint of several frames'
+    /// origins (a list, e.g. both toes), or to the stance foot (`"stance_foot"`); default: world.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub relative_to: Option<String>,
+    pub relative_to: Option<RelativeTo>,
     /// Joints tracked (joint objectives), by URDF name.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub joints: Vec<String>,
@@ -448,17 +469,25 @@ fn check_objective(
             );
         }
         if let Some(rel) = &o.relative_to {
-            if rel != STANCE_FOOT {
-                c.known_name(
-                    p.join("relative_to"),
-                    At::Value,
-                    rel,
-                    frames.iter().copied().chain([STANCE_FOOT]),
-                    (
-                        "frame",
-                        "a URDF link, a [[frames]] name of the robot or \"stance_foot\"",
-                    ),
-                );
+            let many = matches!(rel, RelativeTo::Mean(_));
+            for (i, r) in rel.names().into_iter().enumerate() {
+                if r != STANCE_FOOT {
+                    let at = if many {
+                        p.join("relative_to").join(i)
+                    } else {
+                        p.join("relative_to")
+                    };
+                    c.known_name(
+                        at,
+                        At::Value,
+                        r,
+                        frames.iter().copied().chain([STANCE_FOOT]),
+                        (
+                            "frame",
+                            "a URDF link, a [[frames]] name of the robot or \"stance_foot\"",
+                        ),
+                    );
+                }
             }
         }
         if o.kind == ObjectiveKind::Joint {

@@ -31,7 +31,7 @@ mod values;
 pub use error::{ConfigError, ConfigErrors};
 pub use gains::{
     BlockWeights, C3Gains, GainsConfig, ImpactInvariance, LcsCoordinates, ObjectiveKind, OscGains,
-    OscObjective, RunningGait, ScaledDiag, Workspace, STANCE_FOOT,
+    OscObjective, RelativeTo, RunningGait, ScaledDiag, Workspace, STANCE_FOOT,
 };
 pub use loader::ConfigKind;
 pub use report::{render, render_all};
@@ -40,9 +40,10 @@ pub use robot::{
     QUATERNION_NORM_TOLERANCE,
 };
 pub use task::{
-    ContactLawKind, ControllerConfig, ControllerKind, InitialState, JointPdConfig, LoadedTask,
-    ObjectShape, OscControllerConfig, Perturbation, SimSettings, TaskConfig, WorldBox, WorldConfig,
-    WorldObject, DEFAULT_HUNT_CROSSLEY_DISSIPATION,
+    ContactLawKind, ControllerConfig, ControllerKind, InitialNoise, InitialState, JointPdConfig,
+    LoadedTask, ObjectShape, OscControllerConfig, OscStateConfig, Perturbation, SimSettings,
+    SuccessConfig, TaskConfig, WorldBox, WorldConfig, WorldObject,
+    DEFAULT_HUNT_CROSSLEY_DISSIPATION,
 };
 pub use validate::{validate_path, validate_paths, FileReport, Report};
 pub use values::{Diag, PerJoint};

@@ -54,6 +54,9 @@ pub struct TaskConfig {
     /// External pushes (`[[perturbations]]`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub perturbations: Vec<Perturbation>,
+    /// What counts as success (`[success]`); without it the summary reports none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub success: Option<SuccessConfig>,
     /// Absolute path of this file (set when loaded).
     #[serde(skip)]
     pub source: PathBuf,
@@ -282,6 +285,60 @@ pub struct InitialState {
     /// Velocity coordinates (`base_vz`, `<joint>dot`); unlisted ones are 0.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub v: BTreeMap<String, f64>,
+    /// Seeded random perturbation of the initial state (`sim.seed`), for repeated trials.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<InitialNoise>,
+}
+
+/// Zero-mean Gaussian perturbations of the initial state, drawn from `sim.seed` (seed 0 and
+/// zero deviations leave the state unchanged).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialNoise {
+    /// Standard deviation added to every velocity coordinate of the robot (m/s, rad/s), >= 0.
+    #[serde(default)]
+    pub v: f64,
+    /// Standard deviation of a horizontal shift of the floating base (m), >= 0.
+    #[serde(default)]
+    pub base_xy: f64,
+}
+
+/// When a run counts as a success (`summary.json`'s `success`): only the listed contact points
+/// touched anything, the floating base stayed above `min_base_height` over the lowest of them,
+/// and no joint went past its URDF limit by more than `max_limit_overshoot`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SuccessConfig {
+    /// Robot `[[contacts]]` that may touch the world (the feet); any other contact point that
+    /// carries force is a failure.
+    pub feet: Vec<String>,
+    /// Lowest allowed height of the floating base above the lowest foot point (m), > 0.
+    pub min_base_height: f64,
+    /// Largest allowed excursion past a joint's position limit (rad or m), >= 0.
+    #[serde(default = "default_limit_overshoot")]
+    pub max_limit_overshoot: f64,
+    /// Largest allowed tilt of the floating base from upright (deg), > 0.
+    #[serde(default = "default_max_tilt")]
+    pub max_tilt_deg: f64,
+    /// Largest allowed horizontal speed of the floating base at the end of the run (m/s), > 0:
+    /// a robot still drifting or stepping at the end has not stabilised.
+    #[serde(default = "default_final_speed")]
+    pub max_final_speed: f64,
+    /// Time (s) from which the criteria are checked (default 0).
+    #[serde(default)]
+    pub from: f64,
+}
+
+fn default_max_tilt() -> f64 {
+    45.0
+}
+
+fn default_final_speed() -> f64 {
+    0.3
+}
+
+fn default_limit_overshoot() -> f64 {
+    0.02
 }
 
 /// Which controller runs.
@@ -346,6 +403,33 @@ pub struct OscControllerConfig {
     /// Override of the gains file's soft no-slip weight, >= 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub w_soft_constraint: Option<f64>,
+    /// Override of the gains file's projection window T (s, >= 0; 0 = no projection).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impact_window: Option<f64>,
+    /// Override of the gains file's blend time constant τ (s, > 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub impact_tau: Option<f64>,
+    /// Shift (s) of the FSM's switch into the landing state from the reference's nominal
+    /// impact time (Diss. 4.5.2 perturbs it in [-0.025, 0.025] s); the projection window is
+    /// centred on the shifted switch.
+    #[serde(default)]
+    pub landing_offset: f64,
+    /// Per FSM state (by name): the active objectives and contacts. A state not listed uses
+    /// all of `objectives` and `contacts`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub states: BTreeMap<String, OscStateConfig>,
+}
+
+/// Objectives and contacts active in one FSM state (Diss. 3.3.3, Fig. 4.9).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OscStateConfig {
+    /// Names among `[controller.osc].objectives`.
+    #[serde(default)]
+    pub objectives: Vec<String>,
+    /// Names among `[controller.osc].contacts`.
+    #[serde(default)]
+    pub contacts: Vec<String>,
 }
 
 fn default_rate() -> f64 {
@@ -502,6 +586,9 @@ pub(crate) fn check(doc: &Document, loader: &mut Loader) -> (Option<LoadedTask>,
         if let Some(robot) = &robot {
             check_initial(&task.initial, robot, &mut c);
             check_against_robot(&task, robot, &mut c);
+            if let Some(sc) = &task.success {
+                check_success(sc, robot, &mut c);
+            }
         }
         let controller_model = match &controller_robot {
             Some(r) => r.as_ref(),
@@ -835,10 +922,35 @@ fn check_initial(init: &InitialState, robot: &RobotConfig, c: &mut Checker) {
             c.finite(vp, v);
         }
     }
+    if let Some(n) = &init.noise {
+        c.non_negative(p.join("noise").join("v"), n.v);
+        c.non_negative(p.join("noise").join("base_xy"), n.base_xy);
+    }
     // The quaternion the pose and `q` give together must be a unit quaternion.
     if init.pose.is_some() {
         check_quaternion(c, &p.join("q"), &merged_initial(init, robot), robot.base);
     }
+}
+
+fn check_success(sc: &SuccessConfig, robot: &RobotConfig, c: &mut Checker) {
+    let p = kp!["success"];
+    for (i, f) in sc.feet.iter().enumerate() {
+        c.known_name(
+            p.join("feet").join(i),
+            At::Value,
+            f,
+            robot.contacts.iter().map(|x| x.name.as_str()),
+            (
+                "contact point",
+                &format!("a [[contacts]] name of robot `{}`", robot.name),
+            ),
+        );
+    }
+    c.positive(p.join("min_base_height"), sc.min_base_height);
+    c.non_negative(p.join("max_limit_overshoot"), sc.max_limit_overshoot);
+    c.positive(p.join("max_tilt_deg"), sc.max_tilt_deg);
+    c.positive(p.join("max_final_speed"), sc.max_final_speed);
+    c.finite(p.join("from"), sc.from);
 }
 
 fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checker) {
@@ -864,19 +976,50 @@ fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checke
                 ),
             );
         }
-        if osc.reference != "hold" && osc.reference != "gait" {
+        if !["hold", "gait", "jump"].contains(&osc.reference.as_str()) {
             c.value(
                 p.join("reference"),
                 format!("unknown reference `{}`", osc.reference),
-                "\"hold\" or \"gait\"",
+                "\"hold\", \"gait\" or \"jump\"",
             );
         }
-        if osc.reference == "gait" && osc.trajectory.is_none() {
+        if osc.reference != "hold" && osc.trajectory.is_none() {
             c.value(
                 p.join("reference"),
-                "reference = \"gait\" needs a `trajectory` file",
+                format!(
+                    "reference = \"{}\" needs a `trajectory` file",
+                    osc.reference
+                ),
                 "trajectory = \"trajectories/<name>.json\"",
             );
+        }
+        if let Some(w) = osc.impact_window {
+            c.non_negative(p.join("impact_window"), w);
+        }
+        if let Some(t) = osc.impact_tau {
+            c.positive(p.join("impact_tau"), t);
+        }
+        c.finite(p.join("landing_offset"), osc.landing_offset);
+        for (state, sc) in &osc.states {
+            let sp = p.join("states").join(state.as_str());
+            for (i, o) in sc.objectives.iter().enumerate() {
+                c.known_name(
+                    sp.join("objectives").join(i),
+                    At::Value,
+                    o,
+                    osc.objectives.iter().map(String::as_str),
+                    ("objective", "a name of [controller.osc].objectives"),
+                );
+            }
+            for (i, o) in sc.contacts.iter().enumerate() {
+                c.known_name(
+                    sp.join("contacts").join(i),
+                    At::Value,
+                    o,
+                    osc.contacts.iter().map(String::as_str),
+                    ("contact", "a name of [controller.osc].contacts"),
+                );
+            }
         }
         if !["invariant", "default", "no_derivative"].contains(&osc.impact_mode.as_str()) {
             c.value(

@@ -82,15 +82,15 @@ pub fn build(
             CfgKind::Translational => {
                 let p = o.point.map(|p| v3(&p)).unwrap_or_else(Vector3::zeros);
                 let point = BodyPoint::new(&m, &frame()?, &p).map_err(merr)?;
-                let relative_to = match &o.relative_to {
-                    Some(r) if r == crate::config::STANCE_FOOT => {
+                let mut relative_to = Vec::new();
+                for r in o.relative_to.iter().flat_map(|r| r.names()) {
+                    if r == crate::config::STANCE_FOOT {
                         return Err(setup(format!(
                             "objective `{name}`: relative to the stance foot needs the running FSM"
-                        )))
+                        )));
                     }
-                    Some(r) => Some(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?),
-                    None => None,
-                };
+                    relative_to.push(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?);
+                }
                 ObjectiveKind::Translational { point, relative_to }
             }
             CfgKind::Rotational => {
@@ -258,8 +258,9 @@ impl OscController {
             let y = match &o.kind {
                 ObjectiveKind::Translational { point, relative_to } => {
                     let mut p = point.position(d);
-                    if let Some(r) = relative_to {
-                        p -= r.position(d);
+                    let share = 1.0 / relative_to.len().max(1) as f64;
+                    for r in relative_to {
+                        p -= r.position(d) * share;
                     }
                     DVector::from_column_slice(p.as_slice())
                 }

@@ -83,6 +83,268 @@ pub struct Summary {
     pub run_dir: Option<String>,
     /// What the controller measured (tracking errors, solver statistics).
     pub controller: Option<serde_json::Value>,
+    /// The longest phase with no robot contact point touching anything (jumps), if any.
+    pub flight: Option<FlightSummary>,
+    /// The task's `[success]` criteria, evaluated over the run (absent without `[success]`).
+    pub success: Option<SuccessSummary>,
+}
+
+/// The longest flight phase of a run: all robot contact points free for at least 20 ms.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct FlightSummary {
+    /// Last step with contact before the flight (s).
+    pub liftoff: f64,
+    /// First step with contact after it (s); `None` if the run ended in the air.
+    pub touchdown: Option<f64>,
+}
+
+/// The outcome of the `[success]` criteria.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SuccessSummary {
+    /// All criteria held and the run completed.
+    pub ok: bool,
+    /// Lowest height of the floating base above the lowest foot point while checked (m).
+    pub min_base_height_above_feet: f64,
+    /// Largest excursion past any joint position limit (rad or m).
+    pub max_limit_overshoot: f64,
+    /// Largest tilt of the floating base while checked (deg).
+    pub max_tilt_deg: f64,
+    /// Horizontal speed of the floating base at the end (m/s).
+    pub final_speed: f64,
+    /// The joint of that excursion.
+    pub worst_limit_joint: Option<String>,
+    /// Contact points other than the feet that carried force, with the first time.
+    pub non_foot_contacts: Vec<(String, f64)>,
+    /// Why it failed, in words (empty when `ok`).
+    pub reasons: Vec<String>,
+}
+
+/// Tracks flight phases from the contact reports (a normal force above 1 N counts as contact).
+#[derive(Debug, Default)]
+struct FlightTracker {
+    last_contact: Option<f64>,
+    in_air_since: Option<f64>,
+    best: Option<FlightSummary>,
+}
+
+impl FlightTracker {
+    fn step(&mut self, sim: &Simulator, npoints: usize) {
+        let t = sim.time();
+        let touching = sim
+            .contacts()
+            .iter()
+            .any(|c| c.source < npoints && c.force.dot(&c.normal) > 1.0);
+        if touching {
+            if let (Some(lo), Some(_)) = (self.last_contact, self.in_air_since) {
+                let better = self
+                    .best
+                    .is_none_or(|b| b.touchdown.is_some_and(|td| t - lo > td - b.liftoff));
+                if t - lo >= 0.02 && better {
+                    self.best = Some(FlightSummary {
+                        liftoff: lo,
+                        touchdown: Some(t),
+                    });
+                }
+            }
+            self.last_contact = Some(t);
+            self.in_air_since = None;
+        } else if self.in_air_since.is_none() {
+            self.in_air_since = Some(t);
+        }
+    }
+
+    fn report(&self) -> Option<FlightSummary> {
+        match (self.best, self.last_contact, self.in_air_since) {
+            // Ended in the air after a long enough flight with no earlier one.
+            (None, Some(lo), Some(a)) if a - lo >= 0.0 => Some(FlightSummary {
+                liftoff: lo,
+                touchdown: None,
+            }),
+            (b, _, _) => b,
+        }
+    }
+}
+
+/// Evaluates a task's `[success]` criteria step by step.
+#[derive(Debug)]
+struct SuccessCheck {
+    from: f64,
+    min_height: f64,
+    max_overshoot: f64,
+    max_tilt: f64,
+    max_speed: f64,
+    tilt: f64,
+    speed: f64,
+    /// Robot contact point index -> is a foot.
+    is_foot: Vec<bool>,
+    names: Vec<String>,
+    lowest: f64,
+    overshoot: f64,
+    worst_joint: Option<String>,
+    non_foot: Vec<(String, f64)>,
+}
+
+impl SuccessCheck {
+    fn new(
+        c: &crate::config::SuccessConfig,
+        robot: &crate::config::RobotConfig,
+    ) -> Result<Self, TaskError> {
+        let names: Vec<String> = robot.contacts.iter().map(|c| c.name.clone()).collect();
+        for f in &c.feet {
+            if !names.contains(f) {
+                return Err(TaskError::Setup(format!("success.feet: no contact `{f}`")));
+            }
+        }
+        Ok(Self {
+            from: c.from,
+            min_height: c.min_base_height,
+            max_overshoot: c.max_limit_overshoot,
+            max_tilt: c.max_tilt_deg,
+            max_speed: c.max_final_speed,
+            tilt: 0.0,
+            speed: 0.0,
+            is_foot: names.iter().map(|n| c.feet.contains(n)).collect(),
+            names,
+            lowest: f64::INFINITY,
+            overshoot: 0.0,
+            worst_joint: None,
+            non_foot: Vec::new(),
+        })
+    }
+
+    fn step(&mut self, sim: &Simulator, floating: Option<usize>, npoints: usize) {
+        let t = sim.time();
+        if t < self.from - 1e-12 {
+            return;
+        }
+        for c in sim.contacts() {
+            if c.source < npoints
+                && !self.is_foot[c.source]
+                && c.force.dot(&c.normal) > 1.0
+                && !self
+                    .non_foot
+                    .iter()
+                    .any(|(n, _)| *n == self.names[c.source])
+            {
+                self.non_foot.push((self.names[c.source].clone(), t));
+            }
+        }
+        let w = sim.world();
+        if let Some(b) = floating {
+            let (iq, iv) = (w.model.bodies[b].q_idx, w.model.bodies[b].v_idx);
+            let q = sim.q();
+            let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                q[iq],
+                q[iq + 1],
+                q[iq + 2],
+                q[iq + 3],
+            ));
+            let up = (rot * Vector3::z()).z.clamp(-1.0, 1.0);
+            self.tilt = self.tilt.max(up.acos().to_degrees());
+            let v = sim.v();
+            self.speed = v[iv + 3].hypot(v[iv + 4]);
+            let z = q[iq + 6];
+            let feet = w.points[..npoints]
+                .iter()
+                .zip(&self.is_foot)
+                .filter(|(_, f)| **f)
+                .map(|(p, _)| p.point.position(sim.data()).z)
+                .fold(f64::INFINITY, f64::min);
+            if feet.is_finite() {
+                self.lowest = self.lowest.min(z - feet);
+            }
+        }
+        let m = &w.model;
+        for (k, lim) in m.limits.iter().enumerate() {
+            let b = &m.bodies[m.v_body[k]];
+            if b.joint == JointKind::Floating {
+                continue;
+            }
+            let q = sim.q()[b.q_idx];
+            let over = (lim.lower - q).max(q - lim.upper);
+            if over > self.overshoot {
+                self.overshoot = over;
+                self.worst_joint = Some(m.v_names[k].trim_end_matches("dot").to_string());
+            }
+        }
+    }
+
+    fn report(self, ending: Ending) -> SuccessSummary {
+        let mut reasons = Vec::new();
+        if ending != Ending::Completed {
+            reasons.push(format!("the run did not complete ({ending:?})"));
+        }
+        if self.lowest < self.min_height {
+            reasons.push(format!(
+                "the base came down to {:.3} m above the feet (min {:.3} m)",
+                self.lowest, self.min_height
+            ));
+        }
+        if self.overshoot > self.max_overshoot {
+            reasons.push(format!(
+                "a joint went {:.4} past its limit (max {:.4})",
+                self.overshoot, self.max_overshoot
+            ));
+        }
+        if self.tilt > self.max_tilt {
+            reasons.push(format!(
+                "the base tilted {:.1} deg (max {:.1})",
+                self.tilt, self.max_tilt
+            ));
+        }
+        if self.speed > self.max_speed {
+            reasons.push(format!(
+                "the base still moved at {:.2} m/s at the end (max {:.2})",
+                self.speed, self.max_speed
+            ));
+        }
+        for (n, t) in &self.non_foot {
+            reasons.push(format!("`{n}` touched the world at t = {t:.3} s"));
+        }
+        SuccessSummary {
+            ok: reasons.is_empty(),
+            min_base_height_above_feet: self.lowest,
+            max_limit_overshoot: self.overshoot,
+            max_tilt_deg: self.tilt,
+            final_speed: self.speed,
+            worst_limit_joint: self.worst_joint,
+            non_foot_contacts: self.non_foot,
+            reasons,
+        }
+    }
+}
+
+/// Adds the seeded Gaussian noise of `[initial.noise]` to the robot's initial velocities and a
+/// horizontal shift of its floating base (Box-Muller on a ChaCha stream from `seed`).
+fn perturb_initial_state(
+    n: &crate::config::InitialNoise,
+    seed: u64,
+    m: &crate::model::Model,
+    robot_bodies: usize,
+    q: &mut nalgebra::DVector<f64>,
+    v: &mut nalgebra::DVector<f64>,
+) {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut gauss = move || {
+        let u1: f64 = rng.random::<f64>().max(1e-300);
+        let u2: f64 = rng.random::<f64>();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    };
+    for b in &m.bodies[..robot_bodies] {
+        let (iq, iv) = (b.q_idx, b.v_idx);
+        let nvb = match b.joint {
+            JointKind::Floating => {
+                q[iq + 4] += n.base_xy * gauss();
+                q[iq + 5] += n.base_xy * gauss();
+                6
+            }
+            _ => 1,
+        };
+        for k in 0..nvb {
+            v[iv + k] += n.v * gauss();
+        }
+    }
 }
 
 /// What a free object did in a run.
@@ -153,13 +415,18 @@ pub fn simulate(
         .iter()
         .map(|a| (a.name.clone(), a.joint.clone()))
         .collect();
-    let gait = task
+    let reference = task
         .task
         .controller
         .osc
         .as_ref()
-        .is_some_and(|o| o.reference == "gait");
-    let mut ctrl: Box<dyn controller::Controller> = if gait {
+        .map_or("", |o| o.reference.as_str());
+    let mut ctrl: Box<dyn controller::Controller> = if reference == "jump" {
+        // The jump starts in the trajectory's initial pose, at rest (Diss. 4.5).
+        let j = super::jump::build(task, &world.model.q_names, &world.model.v_names, &actuators)?;
+        (q0, v0) = super::jump::initial_state(&j, &world.model.q_names, &world.model.v_names);
+        Box::new(j)
+    } else if reference == "gait" {
         // The walk starts on its gait (Diss. 4.4.1), swing foot perturbed if asked.
         let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
         let w = super::walk::build(task, &world.model.q_names, &world.model.v_names, &names)?;
@@ -183,6 +450,22 @@ pub fn simulate(
     let floating = world.model.bodies[..robot_bodies]
         .iter()
         .position(|b| b.joint == JointKind::Floating);
+    if let Some(n) = &task.task.initial.noise {
+        perturb_initial_state(
+            n,
+            task.task.sim.seed,
+            &world.model,
+            robot_bodies,
+            &mut q0,
+            &mut v0,
+        );
+    }
+    let mut success = task
+        .task
+        .success
+        .as_ref()
+        .map(|c| SuccessCheck::new(c, &task.robot))
+        .transpose()?;
     // Slip is reported for the robot's contact points (listed first), not objects' corners.
     let npoints = task.robot.contacts.len();
     let pushes = task
@@ -248,12 +531,15 @@ pub fn simulate(
         faults: Vec::new(),
         run_dir: None,
         controller: None,
+        flight: None,
+        success: None,
     };
     let mut active: Vec<bool> = vec![false; pushes.len()];
     let mut forces = Vec::with_capacity(pushes.len());
     let mut slip = vec![0.0f64; npoints];
     let mut last_contact: Vec<Option<Vector3<f64>>> = vec![None; npoints];
     let mut iters_total = 0usize;
+    let mut flight = FlightTracker::default();
     let mut commanded = vec![0.0; actuators.len()];
     let start = Instant::now();
     for k in 0..n_steps {
@@ -338,6 +624,10 @@ pub fn simulate(
             let tilt = z.dot(z0).clamp(-1.0, 1.0).acos().to_degrees();
             o.max_tilt_deg = o.max_tilt_deg.max(tilt);
         }
+        if let Some(sc) = &mut success {
+            sc.step(&sim, floating, npoints);
+        }
+        flight.step(&sim, npoints);
         observer.on_step(&sim, &commanded);
         if !sim.q().iter().chain(sim.v().iter()).all(|x| x.is_finite()) {
             s.ending = Ending::Fault;
@@ -364,6 +654,8 @@ pub fn simulate(
     };
     s.max_contact_slip = slip.iter().copied().fold(0.0, f64::max);
     s.controller = ctrl.report();
+    s.flight = flight.report();
+    s.success = success.map(|sc| sc.report(s.ending));
     Ok((s, sim))
 }
 

@@ -265,12 +265,13 @@ impl Osc {
             }
         }
 
-        // Dynamics (3.19): M v̇ - B u - J_cᵀ λ - J_hᵀ λ_h = -C.
+        // Dynamics (3.19): M v̇ - B u - J_cᵀ λ - J_hᵀ λ_h = -C - D v, with the URDF's viscous
+        // joint damping D (the simulator applies it; leaving it out makes fast motions lag).
         for r in 0..nv {
             for c in 0..nv {
                 qp.a_eq[(r, c)] = self.data.mass[(r, c)];
             }
-            qp.b_eq[r] = -self.data.tau[r];
+            qp.b_eq[r] = -self.data.tau[r] - m.limits[r].damping * v[r];
         }
         for (k, a) in self.actuators.iter().enumerate() {
             qp.a_eq[(a.v_idx, iu + k)] = -1.0;
@@ -306,7 +307,6 @@ impl Osc {
             }
             qp.b_eq[er] = -h.jdot_v(&self.data);
         }
-        let _ = v;
         // Friction pyramid (3.22)-(3.24), world axes with a flat ground (normal z).
         let mu = self.settings.mu;
         let mut irow = 0;

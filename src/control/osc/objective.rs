@@ -19,8 +19,8 @@ pub enum ObjectiveKind {
     Translational {
         /// The tracked point.
         point: BodyPoint,
-        /// Optional reference point (`y = p - p_ref`).
-        relative_to: Option<BodyPoint>,
+        /// Reference points: `y = p - mean(p_ref)` (empty: the world origin).
+        relative_to: Vec<BodyPoint>,
     },
     /// The orientation of a body (quaternion reference, world-frame rotation-vector error).
     Rotational {
@@ -119,11 +119,12 @@ impl Objective {
                 let mut y = point.position(data);
                 point.jacobian(model, data, &mut out.j, 0);
                 let mut jdv = point.jdot_v(data);
-                if let Some(r) = relative_to {
-                    y -= r.position(data);
+                let share = 1.0 / relative_to.len().max(1) as f64;
+                for r in relative_to {
+                    y -= r.position(data) * share;
                     r.jacobian(model, data, scratch, 0);
-                    out.j -= &scratch.rows(0, 3);
-                    jdv -= r.jdot_v(data);
+                    out.j -= &scratch.rows(0, 3) * share;
+                    jdv -= r.jdot_v(data) * share;
                 }
                 for k in 0..3 {
                     out.err[k] = reference.y[k] - y[k];
@@ -185,6 +186,51 @@ impl Objective {
             }
         }
         out.ydot.gemv(1.0, &out.j, v, 0.0);
+    }
+
+    /// The objective's own trajectory at a state of a reference motion: `y(q)`, `ẏ = J_y v`,
+    /// `ÿ = J_y v̇ + J̇_y v` (Diss. 4.5.1: task-space targets from the full-order trajectory by
+    /// forward kinematics). `data` must hold the velocity kinematics of `(q, v)`; `ev` and
+    /// `scratch` are work space. For rotations `y` is the unit quaternion `[w, x, y, z]`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn output_at(
+        &self,
+        model: &Model,
+        data: &Data,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        vdot: &DVector<f64>,
+        ev: &mut Evaluated,
+        scratch: &mut DMatrix<f64>,
+        out: &mut Reference,
+    ) {
+        let dim = self.dim();
+        // Evaluated against a zero reference (identity for rotations): err = -y.
+        let mut zero = Reference {
+            y: DVector::zeros(if matches!(self.kind, ObjectiveKind::Rotational { .. }) {
+                4
+            } else {
+                dim
+            }),
+            ydot: DVector::zeros(dim),
+            yddot: DVector::zeros(dim),
+        };
+        if let ObjectiveKind::Rotational { .. } = self.kind {
+            zero.y[0] = 1.0;
+        }
+        self.evaluate(model, data, q, v, &zero, ev, scratch);
+        out.ydot.copy_from(&ev.ydot);
+        out.yddot.gemv(1.0, &ev.j, vdot, 0.0);
+        out.yddot += &ev.jdot_v;
+        match &self.kind {
+            ObjectiveKind::Rotational { body, r_bf } => {
+                let r_wf = jacobian::body_rotation(data, *body) * r_bf;
+                let uq =
+                    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_wf));
+                out.y.copy_from_slice(&[uq.w, uq.i, uq.j, uq.k]);
+            }
+            _ => out.y.copy_from(&(-&ev.err)),
+        }
     }
 
     /// Commanded output acceleration of Diss. (3.17) from an evaluation: `ÿ_des + K_p e +

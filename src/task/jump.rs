@@ -1,0 +1,640 @@
+//! The Cassie jumping controller (Diss. 4.5): a time-based FSM CROUCH / FLIGHT / LAND at the
+//! reference trajectory's mode switch times, OSC objectives whose targets are the objectives'
+//! own outputs along the full-order DIRCON trajectory (forward kinematics, 4.5.1: pelvis
+//! position and orientation, feet relative to the pelvis, hip yaw and toe angles of Table 4.1),
+//! per-state active objectives and contacts (Fig. 4.9), the loop closures always, and the
+//! impact-invariant projection (Diss. (4.4)-(4.12)) around the landing, in one of the three
+//! modes of 4.3.1.
+//!
+//! * **Targets.** At time `t` the trajectory's state `(q, v, v̇)` (cubic Hermite per mode, in
+//!   the controller model's coordinates, quaternion normalised) is pushed through the
+//!   controller model's kinematics; each objective's reference is `y(q)`, `J_y v`,
+//!   `J_y v̇ + J̇_y v` ([`Objective::output_at`]). After the trajectory's end the final state
+//!   is held with zero velocity.
+//! * **Timing.** The FSM switches FLIGHT → LAND at the trajectory's impact time plus
+//!   `landing_offset` (the transition-time perturbation of 4.5.2); the projection's window is
+//!   centred on that switch. `impact_window = 0` is the controller without projection.
+//! * **Projection.** `J_y` stacks the objectives active at the tick, `J_λ` the 4 toe points
+//!   (all contacts after landing) and the loop closures, `J_h` the loop closures (active before
+//!   and after, footnote 5).
+//! * **Metrics** (`summary.json` → `controller`): the input cost `J_u = ∫ uᵀ W_u u dt` of Diss.
+//!   (4.17) over the whole run (commanded torques, `W_u` of the gains file); the peak combined
+//!   knee motor torque `|u_knee_left + u_knee_right|` within ±50 ms of the landing switch, and
+//!   within the 50 ms after it (Fig. 4.11); the final feet-midpoint and pelvis position errors against the reference's final
+//!   state; OSC tick times.
+
+use super::controller::Controller;
+use super::osc::time_stats;
+use super::{build_model, CoordinateMap, TaskError};
+use crate::config::{LoadedTask, ObjectiveKind as CfgKind};
+use crate::control::fsm::{Fsm, FsmSpec};
+use crate::control::osc::impact_invariant::{
+    Activation, Blend, Capacity, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings,
+    ImpactTiming,
+};
+use crate::control::osc::objective::{Evaluated, Objective, ObjectiveKind, Reference};
+use crate::control::osc::qp::OscQpSolver;
+use crate::control::osc::{Osc, TickInput};
+use crate::model::constraints::{BodyPoint, Distance};
+use crate::model::{kinematics, Data, Model};
+use crate::plant::Observation;
+use crate::reference::trajectory::{StateMap, StateSample, Trajectory};
+use nalgebra::{DMatrix, DVector, Vector3};
+
+/// Half-width of the window around the landing switch in which the knee torque peak is taken
+/// (Fig. 4.11), s.
+const KNEE_WINDOW: f64 = 0.05;
+
+/// The jumping controller.
+#[derive(Debug)]
+pub struct JumpController {
+    osc: Osc,
+    traj: Trajectory,
+    traj_map: StateMap,
+    sample: StateSample,
+    ref_data: Data,
+    ref_q: DVector<f64>,
+    ref_v: DVector<f64>,
+    ref_vdot: DVector<f64>,
+    ref_eval: Evaluated,
+    ref_scratch: DMatrix<f64>,
+    /// Every objective's reference at the current tick (also for inactive ones).
+    refs: Vec<Reference>,
+    fsm: Fsm,
+    /// Per FSM state id: which objectives / contacts are active.
+    state_objectives: Vec<Vec<bool>>,
+    state_contacts: Vec<Vec<bool>>,
+    map: CoordinateMap,
+    q: DVector<f64>,
+    v: DVector<f64>,
+    input: TickInput,
+    impact: ImpactInvariant,
+    landing: f64,
+    /// Stacked J_y, ẏ̃ of the active objectives; J_λ (toes + rods), J_h (rods).
+    jy: DMatrix<f64>,
+    ydot_err: DVector<f64>,
+    jl: DMatrix<f64>,
+    jh: DMatrix<f64>,
+    j3: DMatrix<f64>,
+    to_plant: Vec<Option<usize>>,
+    u: Vec<f64>,
+    mode: ImpactMode,
+    window: f64,
+    dt_tick: f64,
+    w_input: f64,
+    input_cost: f64,
+    /// Plant actuator indices of the two knee motors.
+    knees: Option<(usize, usize)>,
+    knee_peak: f64,
+    knee_peak_time: f64,
+    knee_peak_after: f64,
+    /// Toe frames (feet midpoint) and pelvis, for the landing errors.
+    toes: [BodyPoint; 2],
+    pelvis: BodyPoint,
+    feet_error: Vector3<f64>,
+    pelvis_error: Vector3<f64>,
+    ref_feet_final: Vector3<f64>,
+    ref_pelvis_final: Vector3<f64>,
+    failures: u64,
+    tick_times: Vec<f64>,
+    qp: OscQpSolver,
+}
+
+fn v3(a: &[f64; 3]) -> Vector3<f64> {
+    Vector3::new(a[0], a[1], a[2])
+}
+
+/// Builds the jumping controller of `task` (kind "osc", reference "jump") for a plant with
+/// coordinates `q_names`, `v_names` and actuators `actuators` (plant order, (name, joint)).
+pub fn build(
+    task: &LoadedTask,
+    q_names: &[String],
+    v_names: &[String],
+    actuators: &[(String, String)],
+) -> Result<JumpController, TaskError> {
+    let setup = TaskError::Setup;
+    let (cfg, g) = super::osc::osc_sections(task)?;
+    let file = cfg
+        .trajectory
+        .as_ref()
+        .ok_or_else(|| setup("reference = \"jump\" needs `trajectory`".into()))?;
+    let base = task
+        .task
+        .source
+        .parent()
+        .unwrap_or(std::path::Path::new("."));
+    let traj = Trajectory::load(&base.join(file)).map_err(|e| setup(e.to_string()))?;
+    let robot = task.controller_model();
+    let m: Model = build_model(robot)?;
+    let merr = |e: crate::model::ModelError| setup(format!("{}: {e}", robot.source.display()));
+
+    // Objectives, as the gains file defines them.
+    let mut objectives = Vec::new();
+    for name in &cfg.objectives {
+        let o = g
+            .objectives
+            .iter()
+            .find(|o| &o.name == name)
+            .ok_or_else(|| setup(format!("objective `{name}` is not in the gains file")))?;
+        let frame = || {
+            o.frame
+                .clone()
+                .ok_or_else(|| setup(format!("objective `{name}` has no frame")))
+        };
+        let kind = match o.kind {
+            CfgKind::Translational => {
+                let p = o.point.map(|p| v3(&p)).unwrap_or_else(Vector3::zeros);
+                let mut relative_to = Vec::new();
+                for r in o.relative_to.iter().flat_map(|r| r.names()) {
+                    relative_to.push(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?);
+                }
+                ObjectiveKind::Translational {
+                    point: BodyPoint::new(&m, &frame()?, &p).map_err(merr)?,
+                    relative_to,
+                }
+            }
+            CfgKind::Rotational => {
+                let f = m.frame_id(&frame()?).map_err(merr)?;
+                let fr = &m.frames[f];
+                ObjectiveKind::Rotational {
+                    body: fr.body,
+                    r_bf: fr.x_bf.rotation.to_rotation_matrix().into_inner(),
+                }
+            }
+            CfgKind::Joint => {
+                let mut coords = Vec::new();
+                for j in &o.joints {
+                    let b = m.joint_body(j).map_err(merr)?;
+                    coords.push((m.bodies[b].q_idx, m.bodies[b].v_idx));
+                }
+                ObjectiveKind::Joint { coords }
+            }
+            CfgKind::Com => ObjectiveKind::Com,
+        };
+        let dim = match &kind {
+            ObjectiveKind::Joint { coords } => coords.len(),
+            _ => 3,
+        };
+        let ex = |d: &crate::config::Diag, what: &str| {
+            d.expand(dim)
+                .map(DVector::from_vec)
+                .ok_or_else(|| setup(format!("objective `{name}`: {what} has the wrong length")))
+        };
+        objectives.push(Objective {
+            name: name.clone(),
+            kind,
+            w: ex(&o.w, "w")?,
+            kp: ex(&o.kp, "kp")?,
+            kd: ex(&o.kd, "kd")?,
+            yaw_frame: None,
+        });
+    }
+    let mut contacts = Vec::new();
+    for name in &cfg.contacts {
+        let c = robot
+            .contacts
+            .iter()
+            .find(|c| &c.name == name)
+            .ok_or_else(|| setup(format!("unknown contact `{name}`")))?;
+        contacts.push(BodyPoint::new(&m, &c.frame, &v3(&c.point)).map_err(merr)?);
+    }
+    let mut holonomic = Vec::new();
+    for l in &robot.loop_closures {
+        holonomic.push(Distance {
+            a: BodyPoint::new(&m, &l.frame_a, &v3(&l.point_a)).map_err(merr)?,
+            b: BodyPoint::new(&m, &l.frame_b, &v3(&l.point_b)).map_err(merr)?,
+            length: l.length,
+        });
+    }
+
+    // The FSM: the trajectory's modes, the landing switch shifted by `landing_offset`.
+    let names: Vec<&str> = traj.modes().iter().map(|md| md.name.as_str()).collect();
+    let mut switches = traj.switch_times().to_vec();
+    let impact = *traj
+        .impact_times()
+        .last()
+        .ok_or_else(|| setup(format!("trajectory `{file}` has no impact")))?;
+    let landing = impact + cfg.landing_offset;
+    let k_land = switches
+        .iter()
+        .position(|&s| s == impact)
+        .ok_or_else(|| setup("the impact is not a mode switch".into()))?;
+    switches[k_land] = landing;
+    if switches.windows(2).any(|w| w[1] <= w[0]) || switches.first().is_some_and(|&s| s <= 0.0) {
+        return Err(setup(format!(
+            "landing_offset {} s moves the landing switch outside the flight phase",
+            cfg.landing_offset
+        )));
+    }
+    let mut spec = FsmSpec::from_switch_times(&names, traj.start_time(), &switches, None, None);
+    spec.states[k_land + 1].impact_on_entry = true;
+    let fsm = Fsm::new(&spec).map_err(|e| setup(e.to_string()))?;
+    let mut state_objectives = Vec::new();
+    let mut state_contacts = Vec::new();
+    for state in fsm.state_names() {
+        let (obj, con) = match cfg.states.get(state) {
+            Some(s) => (
+                cfg.objectives
+                    .iter()
+                    .map(|o| s.objectives.contains(o))
+                    .collect(),
+                cfg.contacts
+                    .iter()
+                    .map(|c| s.contacts.contains(c))
+                    .collect(),
+            ),
+            None => (vec![true; objectives.len()], vec![true; contacts.len()]),
+        };
+        state_objectives.push(obj);
+        state_contacts.push(con);
+    }
+
+    // Impact handling: T = 0 is the controller without projection.
+    let window = cfg
+        .impact_window
+        .or(g.impact_invariance.as_ref().map(|i| i.window))
+        .unwrap_or(0.05);
+    let tau = cfg
+        .impact_tau
+        .or(g.impact_invariance.as_ref().map(|i| i.blend_tau))
+        .unwrap_or(0.005);
+    let mut mode = match cfg.impact_mode.as_str() {
+        "default" => ImpactMode::Default,
+        "no_derivative" => ImpactMode::NoDerivative,
+        _ => ImpactMode::Invariant,
+    };
+    let blend = if window > 0.0 {
+        Blend::new(window, tau).map_err(|e| setup(e.to_string()))?
+    } else {
+        mode = ImpactMode::Default;
+        Blend::new(0.05, tau).map_err(|e| setup(e.to_string()))?
+    };
+    let nv = m.nv;
+    let ny: usize = objectives.iter().map(Objective::dim).sum();
+    let nl = 3 * contacts.len() + holonomic.len();
+    let nh = holonomic.len();
+    let impact_ii = ImpactInvariant::new(
+        ImpactSettings {
+            mode,
+            activation: Activation::Time(blend),
+            rank_tol: 1e-8,
+        },
+        Capacity {
+            nv,
+            max_ny: ny,
+            max_nlambda: nl,
+            max_nh: nh,
+        },
+    )
+    .map_err(|e| setup(e.to_string()))?;
+
+    let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
+    let (acts, to_plant) = super::osc::osc_actuators(robot, &m, &names)?;
+    let settings = super::osc::osc_settings(g, cfg, nv);
+    let w_input = settings.w_input;
+    let map = CoordinateMap::new(q_names, v_names, &m)?;
+    let traj_map = traj.state_map_for(&m).map_err(|e| setup(e.to_string()))?;
+    let knee = |j: &str| actuators.iter().position(|(_, joint)| joint == j);
+    let knees = knee("knee_left").zip(knee("knee_right"));
+    let toe = |f: &str| BodyPoint::new(&m, f, &Vector3::zeros()).map_err(merr);
+    let toes = [toe("toe_left")?, toe("toe_right")?];
+    let pelvis = toe("pelvis")?;
+    let refs = objectives
+        .iter()
+        .map(|o| {
+            let n = if matches!(o.kind, ObjectiveKind::Rotational { .. }) {
+                4
+            } else {
+                o.dim()
+            };
+            Reference {
+                y: DVector::zeros(n),
+                ydot: DVector::zeros(o.dim()),
+                yddot: DVector::zeros(o.dim()),
+            }
+        })
+        .collect();
+    let nobj = objectives.len();
+    let nc = contacts.len();
+    let sample = StateSample::new(&traj_map);
+    let mut c = JumpController {
+        ref_data: Data::new(&m),
+        ref_q: DVector::zeros(m.nq),
+        ref_v: DVector::zeros(nv),
+        ref_vdot: DVector::zeros(nv),
+        ref_eval: Evaluated {
+            dim: 3,
+            j: DMatrix::zeros(3, nv),
+            jdot_v: DVector::zeros(3),
+            err: DVector::zeros(3),
+            ydot: DVector::zeros(3),
+        },
+        ref_scratch: DMatrix::zeros(6, nv),
+        refs,
+        q: DVector::zeros(m.nq),
+        v: DVector::zeros(nv),
+        osc: Osc::new(m, settings, objectives, contacts, holonomic, acts),
+        traj,
+        traj_map,
+        sample,
+        fsm,
+        state_objectives,
+        state_contacts,
+        map,
+        input: TickInput {
+            references: vec![None; nobj],
+            weight_scale: vec![1.0; nobj],
+            kd_scale: vec![1.0; nobj],
+            vel_err: vec![None; nobj],
+            contacts_active: vec![false; nc],
+            lambda_des: vec![],
+        },
+        impact: impact_ii,
+        landing,
+        jy: DMatrix::zeros(ny, nv),
+        ydot_err: DVector::zeros(ny),
+        jl: DMatrix::zeros(nl, nv),
+        jh: DMatrix::zeros(nh, nv),
+        j3: DMatrix::zeros(3, nv),
+        to_plant,
+        u: vec![0.0; actuators.len()],
+        mode,
+        window,
+        dt_tick: 1.0 / cfg.rate,
+        w_input,
+        input_cost: 0.0,
+        knees,
+        knee_peak: 0.0,
+        knee_peak_time: f64::NAN,
+        knee_peak_after: 0.0,
+        toes,
+        pelvis,
+        feet_error: Vector3::zeros(),
+        pelvis_error: Vector3::zeros(),
+        ref_feet_final: Vector3::zeros(),
+        ref_pelvis_final: Vector3::zeros(),
+        failures: 0,
+        tick_times: Vec::new(),
+        qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
+    };
+    // The reference's final feet midpoint and pelvis position (landing errors).
+    let t_end = c.traj.end_time();
+    c.reference_state(t_end);
+    let d = &c.ref_data;
+    c.ref_feet_final = (c.toes[0].position(d) + c.toes[1].position(d)) * 0.5;
+    c.ref_pelvis_final = c.pelvis.position(d);
+    Ok(c)
+}
+
+impl JumpController {
+    /// The landing switch time (nominal impact + offset), s.
+    pub fn landing_time(&self) -> f64 {
+        self.landing
+    }
+
+    /// The trajectory being tracked.
+    pub fn trajectory(&self) -> &Trajectory {
+        &self.traj
+    }
+
+    /// Every objective's reference (name, y, ẏ, ÿ) at time `t`, from the trajectory's state by
+    /// forward kinematics (what the OSC tracks at `t` when the objective is active).
+    pub fn references_at(&mut self, t: f64) -> Vec<(String, Reference)> {
+        self.reference_state(t);
+        let mut out = Vec::new();
+        for (k, o) in self.osc.objectives.iter().enumerate() {
+            o.output_at(
+                &self.osc.model,
+                &self.ref_data,
+                &self.ref_q,
+                &self.ref_v,
+                &self.ref_vdot,
+                &mut self.ref_eval,
+                &mut self.ref_scratch,
+                &mut self.refs[k],
+            );
+            out.push((o.name.clone(), self.refs[k].clone()));
+        }
+        out
+    }
+
+    /// The FSM.
+    pub fn fsm(&self) -> &Fsm {
+        &self.fsm
+    }
+
+    /// The trajectory's state at `t` in the controller model (held after its end), with the
+    /// kinematics of the reference state in `ref_data`.
+    fn reference_state(&mut self, t: f64) {
+        let end = self.traj.end_time();
+        self.traj
+            .eval_state(&self.traj_map, t.min(end), &mut self.sample);
+        self.ref_q.copy_from(&self.sample.q);
+        self.ref_v.copy_from(&self.sample.v);
+        self.ref_vdot.copy_from(&self.sample.vdot);
+        if t > end {
+            self.ref_v.fill(0.0);
+            self.ref_vdot.fill(0.0);
+        }
+        // Normalise the spline's quaternion (the controller model is floating).
+        let n = self.ref_q.rows(0, 4).norm();
+        if n > 0.0 {
+            for k in 0..4 {
+                self.ref_q[k] /= n;
+            }
+        }
+        kinematics::forward_velocity(
+            &self.osc.model,
+            &mut self.ref_data,
+            &self.ref_q,
+            &self.ref_v,
+        );
+    }
+
+    fn tick_inner(&mut self, obs: &Observation) {
+        let t = obs.t;
+        self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
+        let phase = self.fsm.advance(t, &[]);
+        let state = phase.state.0;
+        self.reference_state(t);
+        for (k, o) in self.osc.objectives.iter().enumerate() {
+            o.output_at(
+                &self.osc.model,
+                &self.ref_data,
+                &self.ref_q,
+                &self.ref_v,
+                &self.ref_vdot,
+                &mut self.ref_eval,
+                &mut self.ref_scratch,
+                &mut self.refs[k],
+            );
+            let active = self.state_objectives[state][k];
+            match (&mut self.input.references[k], active) {
+                (Some(r), true) => r.clone_from(&self.refs[k]),
+                (slot, true) => *slot = Some(self.refs[k].clone()),
+                (slot, false) => *slot = None,
+            }
+        }
+        for (i, a) in self.state_contacts[state].iter().enumerate() {
+            self.input.contacts_active[i] = *a;
+        }
+        self.osc.update(&self.q, &self.v, &self.input);
+
+        // Impact-invariant projection around the landing switch.
+        let timing = ImpactTiming {
+            t,
+            t_impact: self.fsm.nearest_impact(t),
+            distance: None,
+        };
+        let mut ny = 0;
+        for (k, ev) in self.osc.evaluations().iter().enumerate() {
+            let Some(r) = &self.input.references[k] else {
+                continue;
+            };
+            for d in 0..ev.dim {
+                self.jy.row_mut(ny + d).copy_from(&ev.j.row(d));
+                self.ydot_err[ny + d] = r.ydot[d] - ev.ydot[d];
+            }
+            ny += ev.dim;
+        }
+        let needs = self.impact.needs_projection(&timing);
+        if needs {
+            let data = self.osc.data();
+            for (i, c) in self.osc.contacts.iter().enumerate() {
+                c.jacobian(&self.osc.model, data, &mut self.j3, 0);
+                for r in 0..3 {
+                    self.jl.row_mut(3 * i + r).copy_from(&self.j3.row(r));
+                }
+            }
+            let nc3 = 3 * self.osc.contacts.len();
+            for (k, h) in self.osc.holonomic.iter().enumerate() {
+                h.jacobian(
+                    &self.osc.model,
+                    data,
+                    &mut self.j3,
+                    0,
+                    &mut self.ref_scratch,
+                );
+                self.jl.row_mut(nc3 + k).copy_from(&self.j3.row(0));
+                self.jh.row_mut(k).copy_from(&self.j3.row(0));
+            }
+        }
+        let input = ImpactInput {
+            mass: self.osc.data().mass.as_view(),
+            j_y: self.jy.rows(0, ny),
+            j_lambda: self.jl.as_view(),
+            j_h: self.jh.as_view(),
+            v: self.v.as_view(),
+            ydot_err: self.ydot_err.rows(0, ny),
+        };
+        let ok = self.impact.update(&timing, &input).is_ok();
+        let mut row = 0;
+        for (k, ev) in self.osc.evaluations().iter().enumerate() {
+            if self.input.references[k].is_none() {
+                self.input.vel_err[k] = None;
+                continue;
+            }
+            let e = self.impact.ydot_error();
+            let slot = self.input.vel_err[k].get_or_insert_with(|| DVector::zeros(ev.dim));
+            for d in 0..ev.dim {
+                slot[d] = if ok {
+                    e[row + d]
+                } else {
+                    self.ydot_err[row + d]
+                };
+            }
+            row += ev.dim;
+        }
+
+        self.osc.build(&self.v, &self.input);
+        match self.qp.solve(&self.osc.qp) {
+            Ok(x) => {
+                self.osc.read_solution(&x, &self.input);
+                let u = self.osc.torques();
+                for (k, idx) in self.to_plant.iter().enumerate() {
+                    self.u[k] = idx.map_or(0.0, |i| u[i]);
+                }
+            }
+            Err(_) => self.failures += 1,
+        }
+
+        // Metrics.
+        self.input_cost += self.w_input * self.u.iter().map(|x| x * x).sum::<f64>() * self.dt_tick;
+        if let Some((l, r)) = self.knees {
+            if (t - self.landing).abs() <= KNEE_WINDOW {
+                let s = (self.u[l] + self.u[r]).abs();
+                if s > self.knee_peak {
+                    self.knee_peak = s;
+                    self.knee_peak_time = t;
+                }
+                if t >= self.landing {
+                    self.knee_peak_after = self.knee_peak_after.max(s);
+                }
+            }
+        }
+        let d = self.osc.data();
+        let feet = (self.toes[0].position(d) + self.toes[1].position(d)) * 0.5;
+        self.feet_error = feet - self.ref_feet_final;
+        self.pelvis_error = self.pelvis.position(d) - self.ref_pelvis_final;
+    }
+}
+
+impl Controller for JumpController {
+    fn tick(&mut self, obs: &Observation) -> &[f64] {
+        let start = std::time::Instant::now();
+        self.tick_inner(obs);
+        self.tick_times.push(start.elapsed().as_secs_f64());
+        &self.u
+    }
+
+    fn report(&self) -> Option<serde_json::Value> {
+        let f = |v: &Vector3<f64>| [v.x, v.y, v.z];
+        Some(serde_json::json!({
+            "impact_mode": format!("{:?}", self.mode),
+            "impact_window": self.window,
+            "landing_switch_time": self.landing,
+            "input_cost": self.input_cost,
+            "knee_torque_peak_at_landing": self.knee_peak,
+            "knee_torque_peak_after_landing": self.knee_peak_after,
+            "knee_torque_peak_time": if self.knee_peak_time.is_finite() { Some(self.knee_peak_time) } else { None },
+            "landing_feet_error": f(&self.feet_error),
+            "landing_feet_error_xy": (self.feet_error.x.powi(2) + self.feet_error.y.powi(2)).sqrt(),
+            "final_pelvis_error": f(&self.pelvis_error),
+            "qp_failures": self.failures,
+            "qp_fallbacks_to_clarabel": self.qp.fallbacks,
+            "osc_tick": time_stats(&self.tick_times),
+        }))
+    }
+}
+
+/// The trajectory's initial state in the plant's coordinates: every plant coordinate the
+/// trajectory has (by name), the others 0 (Cassie's springs at rest), quaternion normalised.
+pub fn initial_state(
+    ctrl: &JumpController,
+    q_names: &[String],
+    v_names: &[String],
+) -> (DVector<f64>, DVector<f64>) {
+    let traj = &ctrl.traj;
+    let t0 = traj.start_time();
+    let mut q = DVector::zeros(q_names.len());
+    let mut v = DVector::zeros(v_names.len());
+    for (i, n) in q_names.iter().enumerate() {
+        if let Ok(s) = traj.eval_named(n, t0) {
+            q[i] = s.y;
+        }
+    }
+    for (i, n) in v_names.iter().enumerate() {
+        if let Ok(s) = traj.eval_named(n, t0) {
+            v[i] = s.y;
+        }
+    }
+    if let Some(iw) = q_names.iter().position(|n| n == "base_qw") {
+        let n = q.rows(iw, 4).norm();
+        if n > 0.0 {
+            for k in 0..4 {
+                q[iw + k] /= n;
+            }
+        }
+    }
+    (q, v)
+}
