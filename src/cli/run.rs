@@ -276,6 +276,47 @@ fn print_summary(s: &Summary, quiet: bool) {
                 o.max_tilt_deg
             );
         }
+        if let Some(f) = &s.flight {
+            match f.touchdown {
+                Some(td) => println!(
+                    "  flight: lift-off {:.3} s, touchdown {td:.3} s ({:.0} ms in the air)",
+                    f.liftoff,
+                    (td - f.liftoff) * 1e3
+                ),
+                None => println!("  flight: lift-off {:.3} s, still in the air", f.liftoff),
+            }
+        }
+        if let Some(c) = &s.controller {
+            let num = |k: &str| c.get(k).and_then(serde_json::Value::as_f64);
+            if let (Some(ju), Some(knee), Some(err)) = (
+                num("input_cost"),
+                num("knee_torque_peak_after_landing"),
+                num("landing_feet_error_xy"),
+            ) {
+                println!(
+                    "  jump: input cost J_u {ju:.4}, knee torque peak after landing {knee:.0} N m, feet land {:.0} mm from the reference",
+                    err * 1e3
+                );
+            }
+            if let Some(t) = c.get("osc_tick") {
+                let p = |k: &str| t.get(k).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
+                println!(
+                    "  OSC tick: p50 {:.0} µs, p99 {:.0} µs over {} ticks",
+                    p("p50_us"),
+                    p("p99_us"),
+                    t.get("ticks")
+                        .and_then(serde_json::Value::as_u64)
+                        .unwrap_or(0)
+                );
+            }
+        }
+        if let Some(ok) = &s.success {
+            if ok.ok {
+                println!("  success: yes (on its feet, only the feet touched, no joint limit hit)");
+            } else {
+                println!("  success: NO: {}", ok.reasons.join("; "));
+            }
+        }
         for f in &s.faults {
             println!("  fault: {f}");
         }

@@ -414,6 +414,10 @@ pub struct OscControllerConfig {
     /// centred on the shifted switch.
     #[serde(default)]
     pub landing_offset: f64,
+    /// Per objective (by name): measure a translational objective from these frames (their
+    /// origins' midpoint) instead of the gains file's `relative_to`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub relative_to: BTreeMap<String, crate::config::RelativeTo>,
     /// Per FSM state (by name): the active objectives and contacts. A state not listed uses
     /// all of `objectives` and `contacts`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -1000,6 +1004,15 @@ fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checke
             c.positive(p.join("impact_tau"), t);
         }
         c.finite(p.join("landing_offset"), osc.landing_offset);
+        for name in osc.relative_to.keys() {
+            c.known_name(
+                p.join("relative_to").join(name.as_str()),
+                At::Key,
+                name,
+                osc.objectives.iter().map(String::as_str),
+                ("objective", "a name of [controller.osc].objectives"),
+            );
+        }
         for (state, sc) in &osc.states {
             let sp = p.join("states").join(state.as_str());
             for (i, o) in sc.objectives.iter().enumerate() {

@@ -145,7 +145,8 @@ pub fn build(
             CfgKind::Translational => {
                 let p = o.point.map(|p| v3(&p)).unwrap_or_else(Vector3::zeros);
                 let mut relative_to = Vec::new();
-                for r in o.relative_to.iter().flat_map(|r| r.names()) {
+                let rel = cfg.relative_to.get(name).or(o.relative_to.as_ref());
+                for r in rel.iter().flat_map(|r| r.names()) {
                     relative_to.push(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?);
                 }
                 ObjectiveKind::Translational {
