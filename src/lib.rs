@@ -7,7 +7,7 @@
 //! simulation world) -> pipeline (FSM, references, OSC, C3) -> plant (simulator | endpoint) -> log.
 //!
 //! Layers, lowest first: [`model`] (spatial algebra, URDF, dynamics) < [`sim`] < [`config`] <
-//! [`task`] < [`cli`]; [`reference`](mod@reference) (trajectories; uses [`model`]) and
+//! [`task`] < [`sweep`] < [`cli`]; [`reference`](mod@reference) (trajectories; uses [`model`]) and
 //! [`control`] (FSM; uses [`model`], [`plant`]) sit beside [`sim`]. Lower layers never import
 //! higher ones (`tests/layering.rs`). [`log`] (the MCAP run recorder) imports nothing of the
 //! crate, so every layer may use it.
@@ -25,4 +25,5 @@ pub mod model;
 pub mod plant;
 pub mod reference;
 pub mod sim;
+pub mod sweep;
 pub mod task;

@@ -29,8 +29,22 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
             ][..],
         ),
         (
+            "sweep",
+            &[
+                "config",
+                "task",
+                "model",
+                "log",
+                "reference",
+                "control",
+                "sim",
+                "plant",
+            ][..],
+        ),
+        (
             "cli",
             &[
+                "sweep",
                 "config",
                 "model",
                 "sim",

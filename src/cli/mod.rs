@@ -6,6 +6,7 @@ use std::process::ExitCode;
 mod convert;
 mod inspect;
 mod run;
+mod sweep;
 mod validate;
 
 /// Model-based control of dynamic robots through contact.
@@ -25,6 +26,8 @@ enum Command {
     },
     /// Run a task in the simulator and write runs/<task>-<UTC stamp>/.
     Run(run::RunArgs),
+    /// Run a parameter study (cells x trials in parallel) and tabulate and plot it.
+    Sweep(sweep::SweepArgs),
     /// Print model quantities (for cross-checking against other libraries).
     #[command(subcommand)]
     Inspect(inspect::InspectCommand),
@@ -38,6 +41,7 @@ pub fn main() -> ExitCode {
     match cli.command {
         Command::Validate { paths } => validate::run(paths),
         Command::Run(args) => run::run(args),
+        Command::Sweep(args) => sweep::run(args),
         Command::Inspect(cmd) => inspect::run(cmd),
         Command::ConvertTrajectory(args) => convert::run(args),
     }

@@ -1,10 +1,9 @@
 //! `ctl run TASK.toml`: validate, assemble, simulate, and write `runs/<task>-<stamp>/`.
 
 use crate::config;
-use crate::log::Level;
 use crate::sim::Simulator;
-use crate::task::logging::RunLogger;
-use crate::task::run::{self, make_run_dir, Observer, RunOptions, Summary};
+use crate::task::folder::run_in_folder;
+use crate::task::run::{self, make_run_dir, Observer, Summary};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,16 +39,17 @@ pub struct RunArgs {
 
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
-    logger: Option<RunLogger>,
     every: u64,
-    /// Wall-clock start when pacing at real time (`--live`).
+    /// Wall-clock start when pacing at real time (`--live`), set on the first step.
     pace: Option<std::time::Instant>,
+    /// Pace at real time.
+    paced: bool,
 }
 
 impl Observer for Progress {
-    fn on_step(&mut self, sim: &Simulator, commanded: &[f64]) {
-        if let Some(l) = self.logger.as_mut() {
-            l.on_step(sim, commanded);
+    fn on_step(&mut self, sim: &Simulator, _commanded: &[f64]) {
+        if self.paced && self.pace.is_none() {
+            self.pace = Some(std::time::Instant::now());
         }
         if let Some(b) = &self.bar {
             if sim.steps().is_multiple_of(self.every) {
@@ -95,7 +95,6 @@ pub fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let resolved = task.resolved_toml().unwrap_or_default();
     let dir = match make_run_dir(&args.out, &task.task.name) {
         Ok(d) => d,
         Err(e) => {
@@ -106,27 +105,6 @@ pub fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    // The resolved config and the robot files, so the folder reproduces the run.
-    let write = |name: &str, text: &str| std::fs::write(dir.join(name), text);
-    let mut io = write("resolved.toml", &resolved);
-    for (name, r) in [
-        ("robot.toml", Some(&task.robot)),
-        ("controller_robot.toml", task.controller_robot.as_ref()),
-    ] {
-        if let Some(r) = r {
-            if let Ok(text) = std::fs::read_to_string(&r.source) {
-                io = io.and(write(name, &text));
-            }
-            io = io.and(write(
-                &format!("{}.urdf", name.trim_end_matches(".toml")),
-                &r.urdf_text,
-            ));
-        }
-    }
-    if let Err(e) = io {
-        eprintln!("error: writing {}: {e}", dir.display());
-        return ExitCode::from(2);
-    }
     let _ = ctrlc::set_handler(|| run::INTERRUPT.store(true, std::sync::atomic::Ordering::Relaxed));
 
     let n_steps = (task.task.duration / task.task.sim.dt).round() as u64;
@@ -162,91 +140,22 @@ pub fn run(args: RunArgs) -> ExitCode {
     };
     let mut obs = Progress {
         bar,
-        logger: None,
         every: 100,
         pace: None,
+        paced: live.is_some(),
     };
-    // The logger needs the simulator's world: open it on the first step.
-    struct Lazy<'a> {
-        inner: &'a mut Progress,
-        dir: PathBuf,
-        urdf: String,
-        config: String,
-        open_error: Option<String>,
-        mirror: Option<Box<dyn crate::log::recorder::Mirror>>,
-    }
-    impl Observer for Lazy<'_> {
-        fn on_step(&mut self, sim: &Simulator, commanded: &[f64]) {
-            if self.inner.logger.is_none() && self.open_error.is_none() {
-                let mirror = self.mirror.take();
-                let paced = mirror.is_some();
-                match RunLogger::create(
-                    &self.dir.join("run.mcap"),
-                    sim,
-                    &self.urdf,
-                    &self.config,
-                    mirror,
-                ) {
-                    Ok(mut l) => {
-                        l.event(0.0, Level::Info, "run started");
-                        self.inner.logger = Some(l);
-                        if paced {
-                            self.inner.pace = Some(std::time::Instant::now());
-                        }
-                    }
-                    Err(e) => self.open_error = Some(e.to_string()),
-                }
-            }
-            self.inner.on_step(sim, commanded);
-        }
-    }
-    let mut lazy = Lazy {
-        inner: &mut obs,
-        dir: dir.clone(),
-        urdf: task.robot.urdf_text.clone(),
-        config: resolved.clone(),
-        open_error: None,
-        mirror: live.map(|l| Box::new(l) as Box<dyn crate::log::recorder::Mirror>),
-    };
-    let result = run::simulate(&task, &RunOptions::default(), &mut lazy);
-    let open_error = lazy.open_error.take();
+    let mirror = live.map(|l| Box::new(l) as Box<dyn crate::log::recorder::Mirror>);
+    let result = run_in_folder(&task, &dir, &mut obs, mirror);
     if let Some(b) = &obs.bar {
         b.finish_and_clear();
     }
-    let (mut summary, _sim) = match result {
-        Ok(x) => x,
+    let summary = match result {
+        Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }
     };
-    summary.run_dir = Some(dir.display().to_string());
-    if let Some(e) = open_error {
-        summary.faults.push(format!("log not written: {e}"));
-    }
-    if let Some(l) = obs.logger.as_mut() {
-        let level = if summary.faults.is_empty() {
-            Level::Info
-        } else {
-            Level::Error
-        };
-        for f in summary.faults.clone() {
-            l.event(summary.duration, level, &f);
-        }
-        l.event(
-            summary.duration,
-            Level::Info,
-            &format!("run ended: {:?}", summary.ending),
-        );
-        if let Some(e) = l.finish() {
-            summary.faults.push(format!("log error: {e}"));
-        }
-    }
-    let json = serde_json::to_string_pretty(&summary).unwrap_or_default();
-    if let Err(e) = std::fs::write(dir.join("summary.json"), json + "\n") {
-        eprintln!("error: writing summary.json: {e}");
-        return ExitCode::from(2);
-    }
     print_summary(&summary, args.quiet);
     match summary.ending {
         run::Ending::Completed => ExitCode::SUCCESS,

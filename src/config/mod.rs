@@ -6,6 +6,7 @@
 //!   that contains them; absolute afterwards). Robot data follows Diss. 3.1-3.4 (reflected
 //!   inertia eq. 3.26-3.27, torque-speed curve and delay 3.4.3); gains follow Diss. Tables
 //!   4.6-4.9 and 5.3-5.4.
+//! * [`load_sweep`]: a parameter-study file for `ctl sweep` ([`SweepConfig`]).
 //! * [`validate_paths`]: what `ctl validate` runs; every problem of every file, each located
 //!   as `file:line:col` with the offending span ([`ConfigError`], [`render`]).
 //!
@@ -23,6 +24,7 @@ mod loader;
 mod overrides;
 mod report;
 mod robot;
+mod sweep;
 mod task;
 mod urdf_names;
 mod validate;
@@ -38,6 +40,10 @@ pub use report::{render, render_all};
 pub use robot::{
     Actuator, BaseKind, Contact, LoopClosure, NamedFrame, RobotConfig, Spring,
     QUATERNION_NORM_TOLERANCE,
+};
+pub use sweep::{
+    linspace, load_sweep, lookup, value_text, HeatmapConfig, SuccessCriterion, SweepConfig,
+    SweepLog, SweepParameter,
 };
 pub use task::{
     ContactLawKind, ControllerConfig, ControllerKind, InitialState, JointPdConfig, LoadedTask,

@@ -1,0 +1,168 @@
+//! `ctl sweep SWEEP.toml` and `ctl sweep merge DIR...`: parameter studies (see `crate::sweep`).
+
+use crate::config;
+use crate::sweep::runner::{self, Options, Outcome};
+use crate::sweep::{Plan, Shard};
+use crate::task::run::INTERRUPT;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Arguments of `ctl sweep`.
+#[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct SweepArgs {
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+    /// The sweep file.
+    #[arg(required = true)]
+    sweep: Option<PathBuf>,
+    /// Output folder (default `runs/sweep-<name>`); rerunning with the same folder resumes.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only the runs with `index % n == i` (`--shard i/n`).
+    #[arg(long, value_name = "I/N")]
+    shard: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
+}
+
+#[derive(Debug, clap::Subcommand)]
+enum SweepCommand {
+    /// Combine the output folders of the shards of one sweep and write its tables and plots.
+    Merge {
+        /// Shard output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder (default `runs/sweep-<name>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+fn default_out(name: &str) -> PathBuf {
+    Path::new("runs").join(format!("sweep-{name}"))
+}
+
+/// Runs `ctl sweep`.
+pub fn run(args: SweepArgs) -> ExitCode {
+    if let Some(SweepCommand::Merge { dirs, out }) = args.command {
+        return merge(&dirs, out);
+    }
+    let Some(file) = args.sweep else {
+        eprintln!("error: no sweep file");
+        return ExitCode::from(2);
+    };
+    let shard = match args.shard.as_deref().map(Shard::parse).transpose() {
+        Ok(s) => s.unwrap_or_default(),
+        Err(e) => {
+            eprintln!("error: --shard {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if args.jobs == Some(0) {
+        eprintln!("error: --jobs 0: at least 1 thread");
+        return ExitCode::from(2);
+    }
+    let plan = match Plan::load(&file) {
+        Ok(p) => p,
+        Err(e) => {
+            eprint!("{}", config::render_all(&e));
+            eprintln!("error: {} has problems; nothing was run", file.display());
+            return ExitCode::from(2);
+        }
+    };
+    let out = args
+        .out
+        .unwrap_or_else(|| default_out(&plan.definition.name));
+    let _ = ctrlc::set_handler(|| INTERRUPT.store(true, std::sync::atomic::Ordering::Relaxed));
+    let opts = Options {
+        out: out.clone(),
+        shard,
+        jobs: args.jobs,
+        progress: std::io::stderr().is_terminal(),
+    };
+    match runner::run(&plan, &opts) {
+        Ok(o) => report(&plan.definition.name, &out, &o, Some(shard)),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn merge(dirs: &[PathBuf], out: Option<PathBuf>) -> ExitCode {
+    let out = match out {
+        Some(o) => o,
+        None => match runner::read_definition(&dirs[0]) {
+            Ok(Some(d)) => default_out(&d.name),
+            Ok(None) => {
+                eprintln!(
+                    "error: {} has no plan.json: not a sweep output folder",
+                    dirs[0].display()
+                );
+                return ExitCode::from(2);
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        },
+    };
+    match runner::merge(dirs, &out) {
+        Ok(o) => {
+            let name = runner::read_definition(&out)
+                .ok()
+                .flatten()
+                .map_or_else(String::new, |d| d.name);
+            report(&name, &out, &o, None)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode {
+    for w in &o.warnings {
+        eprintln!("warning: {w}");
+    }
+    for m in &o.missing_metrics {
+        eprintln!("warning: metric `{m}` is in no run's summary.json");
+    }
+    let shard = match shard {
+        Some(s) if s.count > 1 => format!(" in shard {}/{}", s.index, s.count),
+        _ => String::new(),
+    };
+    let run_now = if shard.is_empty() && o.ran == 0 && o.skipped == 0 {
+        String::new()
+    } else {
+        format!(" ({} run now, {} skipped as done)", o.ran, o.skipped)
+    };
+    println!(
+        "sweep {name}: {}/{} runs done{shard}{run_now}, {} succeeded, {} failed{}{}, {:.2} s wall",
+        o.done.min(o.in_shard.max(o.done)),
+        o.in_shard,
+        o.done - o.failed,
+        o.failed,
+        if o.errors > 0 {
+            format!(" ({} could not be assembled)", o.errors)
+        } else {
+            String::new()
+        },
+        if o.logged > 0 {
+            format!(", {} failed runs logged", o.logged)
+        } else {
+            String::new()
+        },
+        o.wall_time
+    );
+    println!("{}", out.join("results.csv").display());
+    if o.interrupted {
+        eprintln!("interrupted: rerun the same command to resume");
+        return ExitCode::from(1);
+    }
+    ExitCode::SUCCESS
+}

@@ -1,0 +1,290 @@
+//! `heatmap.png`: the mean of a metric over the successful trials of each (x, y) cell of the
+//! parameter grid (other parameters pooled), on a viridis colour scale with its colour bar;
+//! cells where more than half of the trials failed are drawn grey with "Fail" (Diss. Fig. 4.10).
+//! Drawn with plotters' bitmap backend; text uses the Hack font embedded from the
+//! `epaint_default_fonts` crate (ab_glyph), so no system fonts or fontconfig are needed.
+
+use super::results::{number, success, RunRecord};
+use super::Definition;
+use crate::config::HeatmapConfig;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+use std::path::Path;
+use std::sync::Once;
+
+/// What one heatmap cell shows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CellValue {
+    /// Mean over the successful trials.
+    Mean(f64),
+    /// More than half of the trials failed.
+    Fail,
+    /// No runs (not run yet, another shard) or no numeric value.
+    Empty,
+}
+
+/// The grid of a heatmap: `cells[iy][ix]`.
+#[derive(Debug, Clone)]
+pub struct Grid {
+    /// Labels of the x values.
+    pub x_labels: Vec<String>,
+    /// Labels of the y values.
+    pub y_labels: Vec<String>,
+    /// Values, row `iy`, column `ix`.
+    pub cells: Vec<Vec<CellValue>>,
+}
+
+fn label(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Float(x) => format!("{x}"),
+        other => other.to_string(),
+    }
+}
+
+/// Aggregates `recs` into the heatmap grid of `h`.
+pub fn grid(def: &Definition, h: &HeatmapConfig, recs: &[RunRecord]) -> Option<Grid> {
+    let ix = def.parameters.iter().position(|p| p.path == h.x)?;
+    let iy = def.parameters.iter().position(|p| p.path == h.y)?;
+    let (nx, ny) = (
+        def.parameters[ix].values.len(),
+        def.parameters[iy].values.len(),
+    );
+    let metric = h.value.as_str();
+    let (base, norm) = match def
+        .tables
+        .normalize
+        .iter()
+        .find(|m| metric == format!("{m}_normalized"))
+    {
+        Some(m) => (m.as_str(), super::results::normalizer(recs, m)),
+        None => (metric, None),
+    };
+    // (runs, failures, sum, count) per cell.
+    let mut acc = vec![vec![(0usize, 0usize, 0.0f64, 0usize); nx]; ny];
+    for r in recs {
+        let v = def.cell_values(r.cell);
+        let a = &mut acc[v[iy]][v[ix]];
+        a.0 += 1;
+        if success(def, r) {
+            if let Some(x) = number(r, base) {
+                a.2 += norm.map_or(x, |n| x / n);
+                a.3 += 1;
+            }
+        } else {
+            a.1 += 1;
+        }
+    }
+    let cells = acc
+        .iter()
+        .map(|row| {
+            row.iter()
+                .map(|&(n, fails, sum, count)| {
+                    if n > 0 && 2 * fails > n {
+                        CellValue::Fail
+                    } else if count > 0 {
+                        CellValue::Mean(sum / count as f64)
+                    } else {
+                        CellValue::Empty
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    Some(Grid {
+        x_labels: def.parameters[ix].values.iter().map(label).collect(),
+        y_labels: def.parameters[iy].values.iter().map(label).collect(),
+        cells,
+    })
+}
+
+/// A number with 3 significant digits.
+fn short(x: f64) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    let e = x.abs().log10().floor();
+    if (-3.0..5.0).contains(&e) {
+        let decimals = (2.0 - e).max(0.0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
+static FONT: Once = Once::new();
+
+fn register_font() {
+    FONT.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            epaint_default_fonts::HACK_REGULAR,
+        );
+    });
+}
+
+/// Draws `grid` to `path` (PNG); `title` above, axes labelled with the parameter paths.
+pub fn draw(path: &Path, title: &str, h: &HeatmapConfig, grid: &Grid) -> Result<(), String> {
+    register_font();
+    let nx = grid.x_labels.len().max(1) as i32;
+    let ny = grid.y_labels.len().max(1) as i32;
+    let cell_w = (720 / nx).clamp(24, 150);
+    let cell_h = (520 / ny).clamp(18, 90);
+    let (left, right, top, bottom) = (190, 130, 80, 110);
+    let (gw, gh) = (cell_w * nx, cell_h * ny);
+    let subtitle = format!(
+        "mean of {} over the successful trials of each cell",
+        h.value
+    );
+    let longest = title.chars().count().max(subtitle.chars().count()) as i32;
+    let (w, ht) = ((left + gw + right).max(longest * 9 + 40), top + gh + bottom);
+    let root = BitMapBackend::new(path, (w as u32, ht as u32)).into_drawing_area();
+    let e = |e: DrawingAreaErrorKind<_>| format!("drawing {}: {e}", path.display());
+    root.fill(&WHITE).map_err(e)?;
+    let font = |size: f64| ("sans-serif", size).into_font();
+    let text = |_s: &str, size: f64, pos: Pos, color: &'static RGBColor| {
+        TextStyle::from(font(size)).pos(pos).color(color)
+    };
+    root.draw(&Text::new(
+        title.to_owned(),
+        (w / 2, 22),
+        text(title, 18.0, Pos::new(HPos::Center, VPos::Center), &BLACK),
+    ))
+    .map_err(e)?;
+    root.draw(&Text::new(
+        subtitle.clone(),
+        (w / 2, 48),
+        text(
+            &subtitle,
+            14.0,
+            Pos::new(HPos::Center, VPos::Center),
+            &BLACK,
+        ),
+    ))
+    .map_err(e)?;
+
+    let values: Vec<f64> = grid
+        .cells
+        .iter()
+        .flatten()
+        .filter_map(|c| match c {
+            CellValue::Mean(v) => Some(*v),
+            _ => None,
+        })
+        .collect();
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let colour = |v: f64| ViridisRGB::get_color_normalized(v, lo, lo + span);
+    let small = ((cell_h as f64) * 0.32).clamp(9.0, 14.0);
+    for (iy, row) in grid.cells.iter().enumerate() {
+        for (ix, c) in row.iter().enumerate() {
+            let x0 = left + ix as i32 * cell_w;
+            // Row 0 at the bottom.
+            let y0 = top + (ny - 1 - iy as i32) * cell_h;
+            let (fill, label, ink) = match c {
+                CellValue::Mean(v) => {
+                    let col = colour(*v);
+                    let lum = 0.299 * col.0 as f64 + 0.587 * col.1 as f64 + 0.114 * col.2 as f64;
+                    let ink: &'static RGBColor = if lum > 140.0 { &BLACK } else { &WHITE };
+                    (col, short(*v), ink)
+                }
+                CellValue::Fail => (RGBColor(170, 170, 170), "Fail".to_owned(), &BLACK),
+                CellValue::Empty => (RGBColor(245, 245, 245), String::new(), &BLACK),
+            };
+            root.draw(&Rectangle::new(
+                [(x0, y0), (x0 + cell_w, y0 + cell_h)],
+                fill.filled(),
+            ))
+            .map_err(e)?;
+            root.draw(&Rectangle::new(
+                [(x0, y0), (x0 + cell_w, y0 + cell_h)],
+                WHITE.stroke_width(1),
+            ))
+            .map_err(e)?;
+            if !label.is_empty() && cell_w >= 30 {
+                root.draw(&Text::new(
+                    label.clone(),
+                    (x0 + cell_w / 2, y0 + cell_h / 2),
+                    text(&label, small, Pos::new(HPos::Center, VPos::Center), ink),
+                ))
+                .map_err(e)?;
+            }
+        }
+    }
+    // Axes: tick labels at the cell centres, then the parameter paths.
+    let tick = 12.0;
+    for (ix, l) in grid.x_labels.iter().enumerate() {
+        let x = left + ix as i32 * cell_w + cell_w / 2;
+        let style = if cell_w < 60 && l.len() > 3 {
+            text(l, tick, Pos::new(HPos::Right, VPos::Center), &BLACK)
+                .transform(FontTransform::Rotate270)
+        } else {
+            text(l, tick, Pos::new(HPos::Center, VPos::Top), &BLACK)
+        };
+        root.draw(&Text::new(l.clone(), (x, top + gh + 6), style))
+            .map_err(e)?;
+    }
+    for (iy, l) in grid.y_labels.iter().enumerate() {
+        let y = top + (ny - 1 - iy as i32) * cell_h + cell_h / 2;
+        root.draw(&Text::new(
+            l.clone(),
+            (left - 8, y),
+            text(l, tick, Pos::new(HPos::Right, VPos::Center), &BLACK),
+        ))
+        .map_err(e)?;
+    }
+    root.draw(&Text::new(
+        h.x.clone(),
+        (left + gw / 2, top + gh + 70),
+        text(&h.x, 15.0, Pos::new(HPos::Center, VPos::Center), &BLACK),
+    ))
+    .map_err(e)?;
+    root.draw(&Text::new(
+        h.y.clone(),
+        (24, top + gh / 2),
+        text(&h.y, 15.0, Pos::new(HPos::Center, VPos::Center), &BLACK)
+            .transform(FontTransform::Rotate270),
+    ))
+    .map_err(e)?;
+    // Colour bar with 5 labelled ticks.
+    let (bx, bw) = (left + gw + 30, 22);
+    let steps = 100;
+    for k in 0..steps {
+        let f0 = k as f64 / steps as f64;
+        let y1 = top + gh - (f0 * gh as f64) as i32;
+        let y0 = top + gh - (((k + 1) as f64 / steps as f64) * gh as f64) as i32;
+        root.draw(&Rectangle::new(
+            [(bx, y0), (bx + bw, y1)],
+            ViridisRGB::get_color_normalized(f0 + 0.5 / steps as f64, 0.0, 1.0).filled(),
+        ))
+        .map_err(e)?;
+    }
+    root.draw(&Rectangle::new(
+        [(bx, top), (bx + bw, top + gh)],
+        BLACK.stroke_width(1),
+    ))
+    .map_err(e)?;
+    if !values.is_empty() {
+        for k in 0..=4 {
+            let f = k as f64 / 4.0;
+            let y = top + gh - (f * gh as f64) as i32;
+            let v = if hi > lo { lo + f * span } else { lo };
+            root.draw(&PathElement::new(
+                vec![(bx + bw, y), (bx + bw + 5, y)],
+                BLACK,
+            ))
+            .map_err(e)?;
+            let s = short(v);
+            root.draw(&Text::new(
+                s.clone(),
+                (bx + bw + 8, y),
+                text(&s, tick, Pos::new(HPos::Left, VPos::Center), &BLACK),
+            ))
+            .map_err(e)?;
+        }
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}

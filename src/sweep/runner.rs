@@ -1,0 +1,383 @@
+//! Runs a sweep into its output folder: `sweep.toml` (the file as given), `plan.json` (its
+//! [`Definition`]), `runs/<cell>-<trial>.json` per run (written atomically as each run
+//! finishes), `logs/<cell>-<trial>/` (run folders with `run.mcap`, written by the same writer
+//! as `ctl run`), `results.csv` and `heatmap.png`.
+//!
+//! Runs go in parallel on a rayon pool (`jobs` threads, default all cores). A run whose result
+//! file exists is skipped, so an interrupted sweep resumes where it stopped; the stored
+//! `plan.json` must define the same runs. With `log = "failures"` each failed run is run again
+//! with its MCAP log (runs are deterministic given task, overrides and seed).
+
+use super::results::{self, RunRecord};
+use super::{Definition, Plan, RunSpec, Shard};
+use crate::config::{self, SweepLog};
+use crate::task::folder::run_in_folder;
+use crate::task::run::{self, Ending, RunOptions};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// Options of [`run`].
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Which runs.
+    pub shard: Shard,
+    /// Worker threads (None: all cores).
+    pub jobs: Option<usize>,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// What a sweep invocation did.
+#[derive(Debug, Clone, Default)]
+pub struct Outcome {
+    /// Runs in this shard.
+    pub in_shard: usize,
+    /// Runs skipped because their result file existed.
+    pub skipped: usize,
+    /// Runs run now.
+    pub ran: usize,
+    /// Runs of the table that failed by the success criterion.
+    pub failed: usize,
+    /// Runs of the table.
+    pub done: usize,
+    /// Runs that could not be assembled (see their result files).
+    pub errors: usize,
+    /// Failed runs logged now into `logs/`.
+    pub logged: usize,
+    /// Stopped by Ctrl-C before every run was done.
+    pub interrupted: bool,
+    /// Wall time of this invocation (s).
+    pub wall_time: f64,
+    /// Metrics that no run's summary has.
+    pub missing_metrics: Vec<String>,
+    /// Problems writing tables or plots (the run files are kept).
+    pub warnings: Vec<String>,
+}
+
+/// Why a sweep could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// File system problem.
+    #[error("{0}: {1}")]
+    Io(PathBuf, std::io::Error),
+    /// The output folder holds another sweep.
+    #[error("{0}")]
+    Mismatch(String),
+    /// Bad `--jobs`.
+    #[error("{0}")]
+    Pool(String),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ {
+    move |e| SweepError::Io(path.to_path_buf(), e)
+}
+
+/// Reads `dir/plan.json`.
+pub fn read_definition(dir: &Path) -> Result<Option<Definition>, SweepError> {
+    let path = dir.join("plan.json");
+    match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str(&text).map(Some).map_err(|e| {
+            SweepError::Mismatch(format!(
+                "{}: not a sweep plan ({e}); use another --out",
+                path.display()
+            ))
+        }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(SweepError::Io(path, e)),
+    }
+}
+
+/// Writes `sweep.toml` and `plan.json` into `dir`.
+pub fn write_definition(dir: &Path, def: &Definition, text: &str) -> Result<(), SweepError> {
+    std::fs::create_dir_all(dir.join("runs")).map_err(io(dir))?;
+    let p = dir.join("sweep.toml");
+    results::write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
+    let json = serde_json::to_string_pretty(def).unwrap_or_default() + "\n";
+    let p = dir.join("plan.json");
+    results::write_atomic(&p, json.as_bytes()).map_err(io(&p))
+}
+
+/// Runs one run; `log_dir`: write a run folder there. None if interrupted.
+fn run_one(
+    plan: &Plan,
+    spec: &RunSpec,
+    log_dir: Option<&Path>,
+) -> Option<(RunRecord, Option<String>)> {
+    let def = &plan.definition;
+    let start = Instant::now();
+    let overrides = def.overrides(spec);
+    let params = def
+        .parameters
+        .iter()
+        .zip(def.cell_values(spec.cell))
+        .map(|(p, j)| (p.path.clone(), p.values[j].clone()))
+        .collect();
+    let mut log_error = None;
+    let result = match config::load_task(&plan.config.task, &overrides) {
+        Err(e) => Err(e.to_string()),
+        Ok(task) => match log_dir {
+            None => run::simulate(
+                &task,
+                &RunOptions {
+                    dry: true,
+                    ..Default::default()
+                },
+                &mut (),
+            )
+            .map(|(s, _)| s)
+            .map_err(|e| e.to_string()),
+            Some(d) => match std::fs::create_dir_all(d) {
+                Ok(()) => run_in_folder(&task, d, &mut (), None).map_err(|e| e.to_string()),
+                Err(e) => {
+                    log_error = Some(format!("{}: {e}", d.display()));
+                    run::simulate(&task, &RunOptions::default(), &mut ())
+                        .map(|(s, _)| s)
+                        .map_err(|e| e.to_string())
+                }
+            },
+        },
+    };
+    let (summary, error) = match result {
+        Ok(s) if s.ending == Ending::Interrupted => return None,
+        Ok(s) => (serde_json::to_value(&s).ok(), None),
+        Err(e) => (None, Some(e)),
+    };
+    Some((
+        RunRecord {
+            run: spec.index,
+            cell: spec.cell,
+            trial: spec.trial,
+            seed: spec.seed,
+            params,
+            overrides,
+            wall_time: start.elapsed().as_secs_f64(),
+            summary,
+            error,
+        },
+        log_error,
+    ))
+}
+
+fn bar(n: usize, show: bool, what: &str) -> Option<indicatif::ProgressBar> {
+    (show && n > 0).then(|| {
+        let b = indicatif::ProgressBar::new(n as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template(&format!(
+                "{{bar:40}} {{pos}}/{{len}} {what}, {{elapsed}} elapsed, eta {{eta}}"
+            ))
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b
+    })
+}
+
+/// Runs the pending runs of `plan`'s shard into `opts.out`, then writes the tables and plots.
+pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
+    let start = Instant::now();
+    let def = &plan.definition;
+    let dir = &opts.out;
+    if let Some(old) = read_definition(dir)? {
+        def.same_runs(&old).map_err(|why| {
+            SweepError::Mismatch(format!(
+                "{} holds results of another sweep ({why} from its plan.json); use another --out or delete it",
+                dir.display()
+            ))
+        })?;
+    }
+    write_definition(dir, def, &plan.config.text)?;
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(j) = opts.jobs {
+        pool = pool.num_threads(j);
+    }
+    let pool = pool
+        .build()
+        .map_err(|e| SweepError::Pool(format!("thread pool: {e}")))?;
+
+    let shard: Vec<RunSpec> = (0..def.runs())
+        .filter(|&i| opts.shard.contains(i))
+        .map(|i| def.run(i))
+        .collect();
+    let pending: Vec<RunSpec> = shard
+        .iter()
+        .filter(|r| !results::record_path(dir, def, r).exists())
+        .copied()
+        .collect();
+    let mut out = Outcome {
+        in_shard: shard.len(),
+        skipped: shard.len() - pending.len(),
+        ..Default::default()
+    };
+    let log_all = def.tables.log == SweepLog::All;
+    let progress = bar(pending.len(), opts.progress, "runs");
+    let ran = AtomicUsize::new(0);
+    let write_errors: std::sync::Mutex<Vec<String>> = Default::default();
+    pool.install(|| {
+        pending.par_iter().for_each(|spec| {
+            if run::INTERRUPT.load(Ordering::Relaxed) {
+                return;
+            }
+            let name = def.run_name(spec);
+            let log_dir = log_all.then(|| dir.join("logs").join(&name));
+            if let Some((rec, log_error)) = run_one(plan, spec, log_dir.as_deref()) {
+                let path = results::record_path(dir, def, spec);
+                let mut errs = write_errors.lock().unwrap_or_else(|e| e.into_inner());
+                if let Err(e) = results::write_record(&path, &rec) {
+                    errs.push(format!("{}: {e}", path.display()));
+                }
+                errs.extend(log_error);
+                ran.fetch_add(1, Ordering::Relaxed);
+            }
+            if let Some(b) = &progress {
+                b.inc(1);
+            }
+        });
+    });
+    if let Some(b) = &progress {
+        b.finish_and_clear();
+    }
+    out.ran = ran.into_inner();
+    out.warnings = write_errors.into_inner().unwrap_or_default();
+    out.interrupted = run::INTERRUPT.load(Ordering::Relaxed) && out.ran < pending.len();
+
+    // Failed runs of this shard get their log (unless they have it already).
+    if def.tables.log == SweepLog::Failures && !out.interrupted {
+        let to_log: Vec<RunSpec> = shard
+            .iter()
+            .filter(|r| {
+                let done = dir.join("logs").join(def.run_name(r)).join("summary.json");
+                !done.exists()
+                    && results::read_record(&results::record_path(dir, def, r))
+                        .is_some_and(|rec| rec.summary.is_some() && !results::success(def, &rec))
+            })
+            .copied()
+            .collect();
+        let progress = bar(to_log.len(), opts.progress, "failed runs logged");
+        let logged = AtomicUsize::new(0);
+        pool.install(|| {
+            to_log.par_iter().for_each(|spec| {
+                if run::INTERRUPT.load(Ordering::Relaxed) {
+                    return;
+                }
+                let d = dir.join("logs").join(def.run_name(spec));
+                if run_one(plan, spec, Some(&d)).is_some() {
+                    logged.fetch_add(1, Ordering::Relaxed);
+                }
+                if let Some(b) = &progress {
+                    b.inc(1);
+                }
+            });
+        });
+        if let Some(b) = &progress {
+            b.finish_and_clear();
+        }
+        out.logged = logged.into_inner();
+    }
+    let recs = results::read_all(dir, def);
+    tabulate(dir, def, &recs, &mut out);
+    out.wall_time = start.elapsed().as_secs_f64();
+    Ok(out)
+}
+
+/// Writes `results.csv` and `heatmap.png` for `recs` into `dir` and counts them into `out`.
+pub fn tabulate(dir: &Path, def: &Definition, recs: &[RunRecord], out: &mut Outcome) {
+    out.done = recs.len();
+    out.failed = recs.iter().filter(|r| !results::success(def, r)).count();
+    out.errors = recs.iter().filter(|r| r.error.is_some()).count();
+    out.missing_metrics = results::missing_metrics(def, recs);
+    let p = dir.join("results.csv");
+    if let Err(e) = results::write_atomic(&p, results::csv(def, recs).as_bytes()) {
+        out.warnings.push(format!("{}: {e}", p.display()));
+    }
+    if let Some(h) = &def.tables.heatmap {
+        if let Some(g) = super::plot::grid(def, h, recs) {
+            let title = format!("sweep {}", def.name);
+            let p = dir.join("heatmap.png");
+            if let Err(e) = super::plot::draw(&p, &title, h, &g) {
+                out.warnings.push(e);
+            }
+        }
+    }
+}
+
+/// `ctl sweep merge`: checks that every folder in `dirs` holds the same sweep, copies their
+/// run files (and logs) into `out` and writes the tables and plots there.
+pub fn merge(dirs: &[PathBuf], out_dir: &Path) -> Result<Outcome, SweepError> {
+    let start = Instant::now();
+    let mut def: Option<(Definition, PathBuf)> = None;
+    for d in dirs {
+        let Some(this) = read_definition(d)? else {
+            return Err(SweepError::Mismatch(format!(
+                "{} has no plan.json: not a sweep output folder",
+                d.display()
+            )));
+        };
+        match &def {
+            None => def = Some((this, d.clone())),
+            Some((first, at)) => first.same_runs(&this).map_err(|why| {
+                SweepError::Mismatch(format!(
+                    "{} and {} are not the same sweep ({why})",
+                    at.display(),
+                    d.display()
+                ))
+            })?,
+        }
+    }
+    let Some((def, first)) = def else {
+        return Err(SweepError::Mismatch("no folders to merge".into()));
+    };
+    if let Some(old) = read_definition(out_dir)? {
+        def.same_runs(&old).map_err(|why| {
+            SweepError::Mismatch(format!(
+                "{} holds another sweep ({why}); use another --out",
+                out_dir.display()
+            ))
+        })?;
+    }
+    let text = std::fs::read_to_string(first.join("sweep.toml")).unwrap_or_default();
+    write_definition(out_dir, &def, &text)?;
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    };
+    for d in dirs.iter().filter(|d| !same(d, out_dir)) {
+        for i in 0..def.runs() {
+            let spec = def.run(i);
+            let from = results::record_path(d, &def, &spec);
+            let to = results::record_path(out_dir, &def, &spec);
+            if from.exists() && !to.exists() {
+                std::fs::copy(&from, &to).map_err(io(&from))?;
+            }
+            let logs = d.join("logs").join(def.run_name(&spec));
+            let to_logs = out_dir.join("logs").join(def.run_name(&spec));
+            if logs.is_dir() && !to_logs.exists() {
+                copy_dir(&logs, &to_logs).map_err(io(&logs))?;
+            }
+        }
+    }
+    let recs = results::read_all(out_dir, &def);
+    let mut out = Outcome {
+        in_shard: def.runs(),
+        ..Default::default()
+    };
+    tabulate(out_dir, &def, &recs, &mut out);
+    out.wall_time = start.elapsed().as_secs_f64();
+    Ok(out)
+}
+
+fn copy_dir(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        let p = e.path();
+        if p.is_dir() {
+            copy_dir(&p, &to.join(e.file_name()))?;
+        } else {
+            std::fs::copy(&p, to.join(e.file_name()))?;
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,299 @@
+//! `ctl sweep` end to end through the binary, on short Rabbit walks (0.2 s): a 2 x 2 x 2 sweep
+//! (rows, parameter values, seeds, normalised column, heatmap PNG, failed runs logged), resume
+//! (nothing rerun), shards merged = the unsharded table, a changed sweep refused on resume, and
+//! bad sweep files reported at file:line with exit 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn ctl() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ctl"));
+    c.current_dir(env!("CARGO_MANIFEST_DIR"));
+    c
+}
+
+fn task() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tasks/rabbit_walk.toml")
+        .display()
+        .to_string()
+}
+
+/// A 2 (impact mode) x 2 (mu) sweep, 2 trials, seed 5; the default-mode runs "fail".
+fn sweep_text(trials: u32) -> String {
+    format!(
+        r#"name = "t"
+task = "{}"
+trials = {trials}
+seed = 5
+set = {{ duration = 0.2 }}
+metrics = ["controller.rms_joint_velocity_error_impacting_leg", "max_penetration", "controller.impact_mode"]
+success = 'controller.impact_mode == "Invariant"'
+normalize = ["controller.rms_joint_velocity_error_impacting_leg"]
+
+[[parameters]]
+path = "controller.osc.impact_mode"
+values = ["invariant", "default"]
+
+[[parameters]]
+path = "world.mu"
+linspace = [0.6, 0.8, 2]
+
+[heatmap]
+x = "world.mu"
+y = "controller.osc.impact_mode"
+value = "controller.rms_joint_velocity_error_impacting_leg_normalized"
+"#,
+        task()
+    )
+}
+
+fn write_sweep(dir: &Path, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).expect("mkdir");
+    let p = dir.join("sweep.toml");
+    std::fs::write(&p, text).expect("write");
+    p
+}
+
+fn run(args: &[&str]) -> Output {
+    ctl().args(args).output().expect("ctl runs")
+}
+
+fn ok(o: &Output) -> String {
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        o.status.success(),
+        "exit {:?}\n{stdout}\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+/// The CSV without its last column (wall time).
+fn without_wall_time(csv: &str) -> String {
+    csv.lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn sweep_runs_every_cell_and_trial_and_resumes() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = write_sweep(tmp.path(), &sweep_text(2));
+    let out = tmp.path().join("out");
+    let started = std::time::Instant::now();
+    let stdout = ok(&run(&["sweep", s(&file), "--out", s(&out)]));
+    eprintln!("8-run sweep: {:.2} s wall", started.elapsed().as_secs_f64());
+    assert!(
+        stdout.contains("8/8 runs done (8 run now, 0 skipped as done)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("4 succeeded, 4 failed"), "{stdout}");
+
+    let csv = std::fs::read_to_string(out.join("results.csv")).expect("results.csv");
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 9, "{csv}");
+    let header: Vec<&str> = lines[0].split(',').collect();
+    assert_eq!(
+        header,
+        [
+            "run",
+            "cell",
+            "controller.osc.impact_mode",
+            "world.mu",
+            "trial",
+            "seed",
+            "success",
+            "controller.rms_joint_velocity_error_impacting_leg",
+            "max_penetration",
+            "controller.impact_mode",
+            "controller.rms_joint_velocity_error_impacting_leg_normalized",
+            "wall_time_s"
+        ]
+    );
+    let rows: Vec<Vec<&str>> = lines[1..].iter().map(|l| l.split(',').collect()).collect();
+    for (i, r) in rows.iter().enumerate() {
+        let (cell, trial) = (i / 2, i % 2);
+        assert_eq!(r[0], i.to_string());
+        assert_eq!(r[1], cell.to_string());
+        assert_eq!(r[2], ["invariant", "default"][cell / 2], "{r:?}");
+        assert_eq!(r[3], ["0.6", "0.8"][cell % 2], "{r:?}");
+        assert_eq!(r[4], trial.to_string());
+        assert_eq!(r[5], (5 + trial).to_string());
+        assert_eq!(r[6], if cell < 2 { "true" } else { "false" }, "{r:?}");
+        assert_eq!(r[9], if cell < 2 { "Invariant" } else { "Default" });
+    }
+    let normalized: Vec<f64> = rows
+        .iter()
+        .map(|r| r[10].parse().expect("number"))
+        .collect();
+    let max = normalized.iter().copied().fold(f64::MIN, f64::max);
+    assert_eq!(max, 1.0, "{normalized:?}");
+    assert!(normalized.iter().all(|x| *x > 0.0 && *x <= 1.0));
+
+    // The run files, the copy of the sweep file, and logs for the 4 failed runs only.
+    let run_file = out.join("runs/0003-01.json");
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&run_file).expect("run file")).expect("json");
+    assert_eq!(rec["seed"], 6);
+    assert_eq!(rec["summary"]["ending"], "completed");
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.toml")).expect("copy"),
+        sweep_text(2)
+    );
+    for cell in 0..4 {
+        for trial in 0..2 {
+            let log = out.join(format!("logs/{cell:04}-{trial:02}/run.mcap"));
+            assert_eq!(log.exists(), cell >= 2, "{log:?}");
+        }
+    }
+    assert!(out.join("logs/0002-00/summary.json").exists());
+
+    // The heatmap is a PNG of a plausible size.
+    let png = std::fs::read(out.join("heatmap.png")).expect("heatmap.png");
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(&png[12..16], b"IHDR");
+    let w = u32::from_be_bytes(png[16..20].try_into().expect("4 bytes"));
+    let h = u32::from_be_bytes(png[20..24].try_into().expect("4 bytes"));
+    assert!(
+        (400..4000).contains(&w) && (300..4000).contains(&h),
+        "{w} x {h}"
+    );
+
+    // Again: nothing is rerun, no run file is rewritten, the table is the same.
+    let mtime = std::fs::metadata(&run_file)
+        .and_then(|m| m.modified())
+        .expect("mtime");
+    let stdout = ok(&run(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"]));
+    assert!(
+        stdout.contains("(0 run now, 8 skipped as done)"),
+        "{stdout}"
+    );
+    assert_eq!(
+        std::fs::metadata(&run_file)
+            .and_then(|m| m.modified())
+            .expect("mtime"),
+        mtime
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("results.csv")).expect("csv"),
+        csv
+    );
+
+    // A sweep with other runs is refused in the same folder.
+    let changed = write_sweep(&tmp.path().join("changed"), &sweep_text(3));
+    let o = run(&["sweep", s(&changed), "--out", s(&out)]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("holds results of another sweep (the trial counts differ"),
+        "{err}"
+    );
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_results() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = write_sweep(tmp.path(), &sweep_text(2));
+    let whole = tmp.path().join("whole");
+    ok(&run(&[
+        "sweep",
+        s(&file),
+        "--out",
+        s(&whole),
+        "--jobs",
+        "2",
+    ]));
+    let mut shards = Vec::new();
+    for i in 0..2 {
+        let d = tmp.path().join(format!("shard-{i}"));
+        let stdout = ok(&run(&[
+            "sweep",
+            s(&file),
+            "--shard",
+            &format!("{i}/2"),
+            "--out",
+            s(&d),
+            "--jobs",
+            "1",
+        ]));
+        assert!(stdout.contains("4/4 runs done in shard"), "{stdout}");
+        let n = std::fs::read_dir(d.join("runs")).expect("runs").count();
+        assert_eq!(n, 4);
+        shards.push(d);
+    }
+    let merged = tmp.path().join("merged");
+    let stdout = ok(&run(&[
+        "sweep",
+        "merge",
+        s(&shards[0]),
+        s(&shards[1]),
+        "--out",
+        s(&merged),
+    ]));
+    assert!(stdout.contains("8/8 runs done"), "{stdout}");
+    let a = std::fs::read_to_string(whole.join("results.csv")).expect("csv");
+    let b = std::fs::read_to_string(merged.join("results.csv")).expect("csv");
+    assert_eq!(without_wall_time(&a), without_wall_time(&b));
+    assert!(merged.join("heatmap.png").exists());
+    assert!(merged.join("logs/0003-01/run.mcap").exists());
+
+    // A shard of another sweep is not merged.
+    let other = write_sweep(&tmp.path().join("o"), &sweep_text(1));
+    let od = tmp.path().join("other");
+    ok(&run(&["sweep", s(&other), "--out", s(&od)]));
+    let o = run(&["sweep", "merge", s(&shards[0]), s(&od), "--out", s(&merged)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("are not the same sweep"));
+}
+
+#[test]
+fn bad_sweep_files_are_reported_at_their_line() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let good = sweep_text(1);
+    let cases = [
+        (
+            good.replace("seed = 5", "seed = 5\ncolour = \"red\""),
+            ":5:1: unknown key `colour`",
+        ),
+        (
+            good.replace("\"world.mu\"", "\"world.muu\""),
+            ":15:8: parameter `world.muu`: unknown key `muu`",
+        ),
+        (
+            good.replace("linspace = [0.6, 0.8, 2]", "linspace = [0.6, 0.8, 0]"),
+            ":16:12: linspace count n = 0",
+        ),
+        (
+            good.replace(
+                "values = [\"invariant\", \"default\"]",
+                "values = [\"invariant\", \"sideways\"]",
+            ),
+            ":12:24: parameter `controller.osc.impact_mode` = \"sideways\"",
+        ),
+        (
+            good.replace("x = \"world.mu\"", "x = \"world.nu\""),
+            ":19:5: `world.nu` is not a swept parameter",
+        ),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let file = write_sweep(&tmp.path().join(format!("c{i}")), text);
+        let out = tmp.path().join(format!("out{i}"));
+        let o = run(&["sweep", s(&file), "--out", s(&out)]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {err}");
+        assert!(!err.contains("panicked"), "case {i}: {err}");
+        let located = format!("{}{want}", file.display());
+        assert!(
+            err.contains(&located),
+            "case {i}: want `{located}` in\n{err}"
+        );
+        assert!(!out.exists(), "case {i}: nothing is written");
+    }
+}
