@@ -148,7 +148,7 @@ fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode
         o.done - o.failed,
         o.failed,
         if o.errors > 0 {
-            format!(" ({} could not be assembled)", o.errors)
+            format!(" ({} could not run: see their run files)", o.errors)
         } else {
             String::new()
         },

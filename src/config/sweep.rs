@@ -16,7 +16,7 @@
 //! log = "failures"                          # "none" | "failures" (default) | "all"
 //! set = { duration = 0.2 }                  # fixed overrides (dotted keys allowed)
 //! metrics = ["controller.osc_tick.p50_us", "max_penetration"]
-//! success = 'ending == "completed"'         # or a path to a bool: "controller.success"
+//! success = 'ending == "completed"'         # or "controller.success", 'max_penetration < 1e-3'
 //! normalize = ["max_penetration"]
 //!
 //! [[parameters]]
@@ -129,61 +129,76 @@ pub struct SweepParameter {
 pub enum SuccessCriterion {
     /// A dotted path to a boolean (`controller.success`); missing or not a boolean: failure.
     Path(String),
-    /// `path == value` (or `!=` when `equal` is false), value a JSON/TOML literal.
+    /// `path OP value`, value a TOML literal; `==`, `!=` for any value, `<`, `<=`, `>`, `>=`
+    /// for numbers. A missing path is a failure.
     Compare {
         /// Dotted path.
         path: String,
-        /// `==` (true) or `!=`.
-        equal: bool,
+        /// The operator as written.
+        op: String,
         /// The literal compared with.
         value: serde_json::Value,
     },
 }
 
+/// Operators of a comparison, longest first so `<=` is not read as `<`.
+const OPS: [&str; 6] = ["==", "!=", "<=", ">=", "<", ">"];
+
 impl SuccessCriterion {
-    /// Parses `path`, `path == literal` or `path != literal`.
+    /// Parses `path` or `path OP literal` (OP one of `==`, `!=`, `<`, `<=`, `>`, `>=`).
     pub fn parse(text: &str) -> Result<Self, String> {
-        let (path, op, lit) = if let Some((a, b)) = text.split_once("==") {
-            (a, Some(true), b)
-        } else if let Some((a, b)) = text.split_once("!=") {
-            (a, Some(false), b)
-        } else {
-            (text, None, "")
+        let found = text.char_indices().find_map(|(i, _)| {
+            OPS.iter()
+                .find(|op| text[i..].starts_with(**op))
+                .map(|op| (i, *op))
+        });
+        let Some((i, op)) = found else {
+            let path = text.trim();
+            check_dotted(path)?;
+            return Ok(Self::Path(path.to_owned()));
         };
-        let path = path.trim();
+        let path = text[..i].trim();
         check_dotted(path)?;
-        match op {
-            None => Ok(Self::Path(path.to_owned())),
-            Some(equal) => {
-                let lit = lit.trim();
-                let value = toml::from_str::<toml::Table>(&format!("v = {lit}"))
-                    .ok()
-                    .and_then(|mut t| t.remove("v"))
-                    .and_then(|v| serde_json::to_value(v).ok())
-                    .ok_or_else(|| {
-                        format!("`{lit}` is not a literal (a quoted string, number or boolean)")
-                    })?;
-                Ok(Self::Compare {
-                    path: path.to_owned(),
-                    equal,
-                    value,
-                })
-            }
+        let lit = text[i + op.len()..].trim();
+        let value = toml::from_str::<toml::Table>(&format!("v = {lit}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .and_then(|v| serde_json::to_value(v).ok())
+            .ok_or_else(|| {
+                format!("`{lit}` is not a literal (a quoted string, number or boolean)")
+            })?;
+        if !matches!(op, "==" | "!=") && !value.is_number() {
+            return Err(format!("`{op}` compares numbers; `{lit}` is not one"));
         }
+        Ok(Self::Compare {
+            path: path.to_owned(),
+            op: op.to_owned(),
+            value,
+        })
     }
 
     /// True if the run described by `summary` succeeded.
     pub fn judge(&self, summary: &serde_json::Value) -> bool {
         match self {
             Self::Path(p) => lookup(summary, p).and_then(|v| v.as_bool()) == Some(true),
-            Self::Compare { path, equal, value } => {
-                let got = lookup(summary, path);
-                let same = match (got, value) {
-                    (Some(a), b) if a.is_number() && b.is_number() => a.as_f64() == b.as_f64(),
-                    (Some(a), b) => a == b,
-                    (None, _) => false,
+            Self::Compare { path, op, value } => {
+                let Some(got) = lookup(summary, path) else {
+                    return false;
                 };
-                same == *equal && got.is_some()
+                let numbers = got.as_f64().zip(value.as_f64());
+                let equal = match numbers {
+                    Some((a, b)) => a == b,
+                    None => got == value,
+                };
+                match (op.as_str(), numbers) {
+                    ("==", _) => equal,
+                    ("!=", _) => !equal,
+                    ("<", Some((a, b))) => a < b,
+                    ("<=", Some((a, b))) => a <= b,
+                    (">", Some((a, b))) => a > b,
+                    (">=", Some((a, b))) => a >= b,
+                    _ => false,
+                }
             }
         }
     }
@@ -193,9 +208,7 @@ impl std::fmt::Display for SuccessCriterion {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::Path(p) => write!(f, "{p}"),
-            Self::Compare { path, equal, value } => {
-                write!(f, "{path} {} {value}", if *equal { "==" } else { "!=" })
-            }
+            Self::Compare { path, op, value } => write!(f, "{path} {op} {value}"),
         }
     }
 }
@@ -531,7 +544,7 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
     let success = match &f.success {
         None => SuccessCriterion::Compare {
             path: "ending".into(),
-            equal: true,
+            op: "==".into(),
             value: serde_json::Value::String("completed".into()),
         },
         Some(s) => match SuccessCriterion::parse(s) {
@@ -684,6 +697,16 @@ mod tests {
         assert!(!SuccessCriterion::parse("controller.missing")
             .expect("parses")
             .judge(&s));
+        assert!(SuccessCriterion::parse("controller.n < 3.5")
+            .expect("parses")
+            .judge(&s));
+        assert!(!SuccessCriterion::parse("controller.n >= 4")
+            .expect("parses")
+            .judge(&s));
+        assert!(SuccessCriterion::parse("controller.n <= 3")
+            .expect("parses")
+            .judge(&s));
+        assert!(SuccessCriterion::parse("ending < \"x\"").is_err());
         assert!(SuccessCriterion::parse("a..b").is_err());
         assert!(SuccessCriterion::parse("ending == completed").is_err());
     }

@@ -98,17 +98,23 @@ pub fn grid(def: &Definition, h: &HeatmapConfig, recs: &[RunRecord]) -> Option<G
     })
 }
 
-/// A number with 3 significant digits.
-fn short(x: f64) -> String {
-    if x == 0.0 {
-        return "0".into();
+/// `x` with enough significant digits (3 to 8) to tell apart values `span` apart.
+fn short(x: f64, span: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
     }
     let e = x.abs().log10().floor();
+    let sig = if span > 0.0 {
+        (e - span.log10().floor() + 2.0).clamp(3.0, 8.0)
+    } else {
+        3.0
+    } as i32;
     if (-3.0..5.0).contains(&e) {
-        let decimals = (2.0 - e).max(0.0) as usize;
+        let decimals = (sig - 1 - e as i32).max(0) as usize;
         format!("{x:.decimals$}")
     } else {
-        format!("{x:.2e}")
+        let d = (sig - 1) as usize;
+        format!("{x:.d$e}")
     }
 }
 
@@ -188,7 +194,7 @@ pub fn draw(path: &Path, title: &str, h: &HeatmapConfig, grid: &Grid) -> Result<
                     let col = colour(*v);
                     let lum = 0.299 * col.0 as f64 + 0.587 * col.1 as f64 + 0.114 * col.2 as f64;
                     let ink: &'static RGBColor = if lum > 140.0 { &BLACK } else { &WHITE };
-                    (col, short(*v), ink)
+                    (col, short(*v, hi - lo), ink)
                 }
                 CellValue::Fail => (RGBColor(170, 170, 170), "Fail".to_owned(), &BLACK),
                 CellValue::Empty => (RGBColor(245, 245, 245), String::new(), &BLACK),
@@ -276,7 +282,7 @@ pub fn draw(path: &Path, title: &str, h: &HeatmapConfig, grid: &Grid) -> Result<
                 BLACK,
             ))
             .map_err(e)?;
-            let s = short(v);
+            let s = short(v, hi - lo);
             root.draw(&Text::new(
                 s.clone(),
                 (bx + bw + 8, y),

@@ -101,8 +101,50 @@ pub fn write_definition(dir: &Path, def: &Definition, text: &str) -> Result<(), 
     results::write_atomic(&p, json.as_bytes()).map_err(io(&p))
 }
 
-/// Runs one run; `log_dir`: write a run folder there. None if interrupted.
+/// [`run_inner`], with a panic turned into a failed run (the sweep goes on).
 fn run_one(
+    plan: &Plan,
+    spec: &RunSpec,
+    log_dir: Option<&Path>,
+) -> Option<(RunRecord, Option<String>)> {
+    let start = Instant::now();
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_inner(plan, spec, log_dir)
+    }))
+    .unwrap_or_else(|p| {
+        let what = p
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| p.downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        let def = &plan.definition;
+        Some((
+            RunRecord {
+                run: spec.index,
+                cell: spec.cell,
+                trial: spec.trial,
+                seed: spec.seed,
+                params: params(def, spec),
+                overrides: def.overrides(spec),
+                wall_time: start.elapsed().as_secs_f64(),
+                summary: None,
+                error: Some(format!("panicked: {what}")),
+            },
+            None,
+        ))
+    })
+}
+
+fn params(def: &Definition, spec: &RunSpec) -> Vec<(String, toml::Value)> {
+    def.parameters
+        .iter()
+        .zip(def.cell_values(spec.cell))
+        .map(|(p, j)| (p.path.clone(), p.values[j].clone()))
+        .collect()
+}
+
+/// Runs one run; `log_dir`: write a run folder there. None if interrupted.
+fn run_inner(
     plan: &Plan,
     spec: &RunSpec,
     log_dir: Option<&Path>,
@@ -110,12 +152,7 @@ fn run_one(
     let def = &plan.definition;
     let start = Instant::now();
     let overrides = def.overrides(spec);
-    let params = def
-        .parameters
-        .iter()
-        .zip(def.cell_values(spec.cell))
-        .map(|(p, j)| (p.path.clone(), p.values[j].clone()))
-        .collect();
+    let params = params(def, spec);
     let mut log_error = None;
     let result = match config::load_task(&plan.config.task, &overrides) {
         Err(e) => Err(e.to_string()),
