@@ -5,7 +5,7 @@
 //! `trials` per cell with seeds `seed + trial`, fixed `set` overrides, metrics as dotted paths into
 //! `summary.json`, a success criterion, normalised metrics and an optional `[heatmap]`. Problems
 //! are located like every other config (`file:line:col`, unknown keys rejected). Whether a
-//! parameter path exists in the task is decided by loading the task (see `crate::sweep`), which
+//! parameter path exists in the task is decided by loading the task (the `sweep` module), which
 //! reports it at the parameter's line through [`SweepConfig::error_at`].
 //!
 //! ```toml
@@ -639,7 +639,7 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
     )
 }
 
-/// Loads and checks a sweep file (not the task it names: see `crate::sweep::Plan`).
+/// Loads and checks a sweep file (not the task it names: see `sweep::Plan`).
 pub fn load_sweep(path: impl AsRef<Path>) -> Result<SweepConfig, ConfigErrors> {
     let path = path.as_ref();
     let doc = Document::read(path)?;
