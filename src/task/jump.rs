@@ -26,7 +26,7 @@
 use super::controller::Controller;
 use super::osc::time_stats;
 use super::{build_model, CoordinateMap, TaskError};
-use crate::config::{LoadedTask, ObjectiveKind as CfgKind};
+use crate::config::LoadedTask;
 use crate::control::fsm::{Fsm, FsmSpec};
 use crate::control::osc::impact_invariant::{
     Activation, Blend, Capacity, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings,
@@ -35,7 +35,7 @@ use crate::control::osc::impact_invariant::{
 use crate::control::osc::objective::{Evaluated, Objective, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
 use crate::control::osc::{Osc, TickInput};
-use crate::model::constraints::{BodyPoint, Distance};
+use crate::model::constraints::BodyPoint;
 use crate::model::{kinematics, Data, Model};
 use crate::plant::Observation;
 use crate::reference::trajectory::{StateMap, StateSample, Trajectory};
@@ -100,10 +100,6 @@ pub struct JumpController {
     qp: OscQpSolver,
 }
 
-fn v3(a: &[f64; 3]) -> Vector3<f64> {
-    Vector3::new(a[0], a[1], a[2])
-}
-
 /// Builds the jumping controller of `task` (kind "osc", reference "jump") for a plant with
 /// coordinates `q_names`, `v_names` and actuators `actuators` (plant order, (name, joint)).
 pub fn build(
@@ -114,99 +110,13 @@ pub fn build(
 ) -> Result<JumpController, TaskError> {
     let setup = TaskError::Setup;
     let (cfg, g) = super::osc::osc_sections(task)?;
-    let file = cfg
-        .trajectory
-        .as_ref()
-        .ok_or_else(|| setup("reference = \"jump\" needs `trajectory`".into()))?;
-    let base = task
-        .task
-        .source
-        .parent()
-        .unwrap_or(std::path::Path::new("."));
-    let traj = Trajectory::load(&base.join(file)).map_err(|e| setup(e.to_string()))?;
+    let (file, traj) = super::osc::load_trajectory(task, cfg)?;
     let robot = task.controller_model();
     let m: Model = build_model(robot)?;
     let merr = |e: crate::model::ModelError| setup(format!("{}: {e}", robot.source.display()));
-
-    // Objectives, as the gains file defines them.
-    let mut objectives = Vec::new();
-    for name in &cfg.objectives {
-        let o = g
-            .objectives
-            .iter()
-            .find(|o| &o.name == name)
-            .ok_or_else(|| setup(format!("objective `{name}` is not in the gains file")))?;
-        let frame = || {
-            o.frame
-                .clone()
-                .ok_or_else(|| setup(format!("objective `{name}` has no frame")))
-        };
-        let kind = match o.kind {
-            CfgKind::Translational => {
-                let p = o.point.map(|p| v3(&p)).unwrap_or_else(Vector3::zeros);
-                let mut relative_to = Vec::new();
-                let rel = cfg.relative_to.get(name).or(o.relative_to.as_ref());
-                for r in rel.iter().flat_map(|r| r.names()) {
-                    relative_to.push(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?);
-                }
-                ObjectiveKind::Translational {
-                    point: BodyPoint::new(&m, &frame()?, &p).map_err(merr)?,
-                    relative_to,
-                }
-            }
-            CfgKind::Rotational => {
-                let f = m.frame_id(&frame()?).map_err(merr)?;
-                let fr = &m.frames[f];
-                ObjectiveKind::Rotational {
-                    body: fr.body,
-                    r_bf: fr.x_bf.rotation.to_rotation_matrix().into_inner(),
-                }
-            }
-            CfgKind::Joint => {
-                let mut coords = Vec::new();
-                for j in &o.joints {
-                    let b = m.joint_body(j).map_err(merr)?;
-                    coords.push((m.bodies[b].q_idx, m.bodies[b].v_idx));
-                }
-                ObjectiveKind::Joint { coords }
-            }
-            CfgKind::Com => ObjectiveKind::Com,
-        };
-        let dim = match &kind {
-            ObjectiveKind::Joint { coords } => coords.len(),
-            _ => 3,
-        };
-        let ex = |d: &crate::config::Diag, what: &str| {
-            d.expand(dim)
-                .map(DVector::from_vec)
-                .ok_or_else(|| setup(format!("objective `{name}`: {what} has the wrong length")))
-        };
-        objectives.push(Objective {
-            name: name.clone(),
-            kind,
-            w: ex(&o.w, "w")?,
-            kp: ex(&o.kp, "kp")?,
-            kd: ex(&o.kd, "kd")?,
-            yaw_frame: None,
-        });
-    }
-    let mut contacts = Vec::new();
-    for name in &cfg.contacts {
-        let c = robot
-            .contacts
-            .iter()
-            .find(|c| &c.name == name)
-            .ok_or_else(|| setup(format!("unknown contact `{name}`")))?;
-        contacts.push(BodyPoint::new(&m, &c.frame, &v3(&c.point)).map_err(merr)?);
-    }
-    let mut holonomic = Vec::new();
-    for l in &robot.loop_closures {
-        holonomic.push(Distance {
-            a: BodyPoint::new(&m, &l.frame_a, &v3(&l.point_a)).map_err(merr)?,
-            b: BodyPoint::new(&m, &l.frame_b, &v3(&l.point_b)).map_err(merr)?,
-            length: l.length,
-        });
-    }
+    let objectives = super::osc::build_objectives(&m, robot, cfg, g)?;
+    let contacts = super::osc::build_contacts(&m, robot, &cfg.contacts)?;
+    let holonomic = super::osc::build_loop_closures(&m, robot)?;
 
     // The FSM: the trajectory's modes, the landing switch shifted by `landing_offset`.
     let names: Vec<&str> = traj.modes().iter().map(|md| md.name.as_str()).collect();
@@ -402,21 +312,8 @@ impl JumpController {
     /// forward kinematics (what the OSC tracks at `t` when the objective is active).
     pub fn references_at(&mut self, t: f64) -> Vec<(String, Reference)> {
         self.reference_state(t);
-        let mut out = Vec::new();
-        for (k, o) in self.osc.objectives.iter().enumerate() {
-            o.output_at(
-                &self.osc.model,
-                &self.ref_data,
-                &self.ref_q,
-                &self.ref_v,
-                &self.ref_vdot,
-                &mut self.ref_eval,
-                &mut self.ref_scratch,
-                &mut self.refs[k],
-            );
-            out.push((o.name.clone(), self.refs[k].clone()));
-        }
-        out
+        let names = self.osc.objectives.iter().map(|o| o.name.clone());
+        names.zip(self.refs.iter().cloned()).collect()
     }
 
     /// The FSM.
@@ -424,8 +321,8 @@ impl JumpController {
         &self.fsm
     }
 
-    /// The trajectory's state at `t` in the controller model (held after its end), with the
-    /// kinematics of the reference state in `ref_data`.
+    /// The trajectory's state at `t` in the controller model (held after its end), its
+    /// kinematics in `ref_data` and every objective's reference in `refs`.
     fn reference_state(&mut self, t: f64) {
         let end = self.traj.end_time();
         self.traj
@@ -450,14 +347,6 @@ impl JumpController {
             &self.ref_q,
             &self.ref_v,
         );
-    }
-
-    fn tick_inner(&mut self, obs: &Observation) {
-        let t = obs.t;
-        self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
-        let phase = self.fsm.advance(t, &[]);
-        let state = phase.state.0;
-        self.reference_state(t);
         for (k, o) in self.osc.objectives.iter().enumerate() {
             o.output_at(
                 &self.osc.model,
@@ -469,6 +358,16 @@ impl JumpController {
                 &mut self.ref_scratch,
                 &mut self.refs[k],
             );
+        }
+    }
+
+    fn tick_inner(&mut self, obs: &Observation) {
+        let t = obs.t;
+        self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
+        let phase = self.fsm.advance(t, &[]);
+        let state = phase.state.0;
+        self.reference_state(t);
+        for k in 0..self.osc.objectives.len() {
             let active = self.state_objectives[state][k];
             match (&mut self.input.references[k], active) {
                 (Some(r), true) => r.clone_from(&self.refs[k]),

@@ -63,6 +63,46 @@ pub fn build(
     let (cfg, g) = osc_sections(task)?;
     let robot = task.controller_model();
     let m: Model = build_model(robot)?;
+    let objectives = build_objectives(&m, robot, cfg, g)?;
+    let contacts = build_contacts(&m, robot, &cfg.contacts)?;
+    let holonomic = build_loop_closures(&m, robot)?;
+    let (osc_acts, to_plant) = osc_actuators(robot, &m, actuators)?;
+    let settings = osc_settings(g, cfg, m.nv);
+    let map = CoordinateMap::new(q_names, v_names, &m)?;
+    let (nq, nv, nobj, nc) = (m.nq, m.nv, objectives.len(), contacts.len());
+    let input = TickInput {
+        references: vec![None; nobj],
+        weight_scale: vec![1.0; nobj],
+        kd_scale: vec![1.0; nobj],
+        vel_err: vec![None; nobj],
+        contacts_active: vec![true; nc],
+        lambda_des: vec![],
+    };
+    Ok(OscController {
+        osc: Osc::new(m, settings, objectives, contacts, holonomic, osc_acts),
+        map,
+        q: DVector::zeros(nq),
+        v: DVector::zeros(nv),
+        input,
+        u: vec![0.0; actuators.len()],
+        to_plant,
+        failures: 0,
+        status: None,
+        held: false,
+        tick_times: Vec::new(),
+        qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
+    })
+}
+
+/// The OSC objectives `[controller.osc].objectives` names, as the gains file defines them
+/// (weights and gains per dimension), with the task's `relative_to` overrides.
+pub(crate) fn build_objectives(
+    m: &Model,
+    robot: &crate::config::RobotConfig,
+    cfg: &crate::config::OscControllerConfig,
+    g: &crate::config::OscGains,
+) -> Result<Vec<Objective>, TaskError> {
+    let setup = TaskError::Setup;
     let merr =
         |e: crate::model::ModelError| TaskError::Setup(format!("{}: {e}", robot.source.display()));
     let mut objectives = Vec::new();
@@ -81,15 +121,16 @@ pub fn build(
         let kind = match o.kind {
             CfgKind::Translational => {
                 let p = o.point.map(|p| v3(&p)).unwrap_or_else(Vector3::zeros);
-                let point = BodyPoint::new(&m, &frame()?, &p).map_err(merr)?;
+                let point = BodyPoint::new(m, &frame()?, &p).map_err(merr)?;
+                let rel = cfg.relative_to.get(name).or(o.relative_to.as_ref());
                 let mut relative_to = Vec::new();
-                for r in o.relative_to.iter().flat_map(|r| r.names()) {
+                for r in rel.iter().flat_map(|r| r.names()) {
                     if r == crate::config::STANCE_FOOT {
                         return Err(setup(format!(
                             "objective `{name}`: relative to the stance foot needs the running FSM"
                         )));
                     }
-                    relative_to.push(BodyPoint::new(&m, r, &Vector3::zeros()).map_err(merr)?);
+                    relative_to.push(BodyPoint::new(m, r, &Vector3::zeros()).map_err(merr)?);
                 }
                 ObjectiveKind::Translational { point, relative_to }
             }
@@ -129,49 +170,68 @@ pub fn build(
             yaw_frame: None,
         });
     }
-    let mut contacts = Vec::new();
-    for name in &cfg.contacts {
-        let c = robot
-            .contacts
-            .iter()
-            .find(|c| &c.name == name)
-            .ok_or_else(|| setup(format!("unknown contact `{name}`")))?;
-        contacts.push(BodyPoint::new(&m, &c.frame, &v3(&c.point)).map_err(merr)?);
-    }
-    let mut holonomic = Vec::new();
-    for l in &robot.loop_closures {
-        holonomic.push(Distance {
-            a: BodyPoint::new(&m, &l.frame_a, &v3(&l.point_a)).map_err(merr)?,
-            b: BodyPoint::new(&m, &l.frame_b, &v3(&l.point_b)).map_err(merr)?,
-            length: l.length,
-        });
-    }
-    let (osc_acts, to_plant) = osc_actuators(robot, &m, actuators)?;
-    let settings = osc_settings(g, cfg, m.nv);
-    let map = CoordinateMap::new(q_names, v_names, &m)?;
-    let (nq, nv, nobj, nc) = (m.nq, m.nv, objectives.len(), contacts.len());
-    let input = TickInput {
-        references: vec![None; nobj],
-        weight_scale: vec![1.0; nobj],
-        kd_scale: vec![1.0; nobj],
-        vel_err: vec![None; nobj],
-        contacts_active: vec![true; nc],
-        lambda_des: vec![],
-    };
-    Ok(OscController {
-        osc: Osc::new(m, settings, objectives, contacts, holonomic, osc_acts),
-        map,
-        q: DVector::zeros(nq),
-        v: DVector::zeros(nv),
-        input,
-        u: vec![0.0; actuators.len()],
-        to_plant,
-        failures: 0,
-        status: None,
-        held: false,
-        tick_times: Vec::new(),
-        qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
-    })
+    Ok(objectives)
+}
+
+/// The robot's contact points called `names`, in that order.
+pub(crate) fn build_contacts(
+    m: &Model,
+    robot: &crate::config::RobotConfig,
+    names: &[String],
+) -> Result<Vec<BodyPoint>, TaskError> {
+    names
+        .iter()
+        .map(|name| {
+            let c = robot
+                .contacts
+                .iter()
+                .find(|c| &c.name == name)
+                .ok_or_else(|| TaskError::Setup(format!("unknown contact `{name}`")))?;
+            BodyPoint::new(m, &c.frame, &v3(&c.point))
+                .map_err(|e| TaskError::Setup(format!("{}: {e}", robot.source.display())))
+        })
+        .collect()
+}
+
+/// The robot's loop closures as holonomic constraints (always active).
+pub(crate) fn build_loop_closures(
+    m: &Model,
+    robot: &crate::config::RobotConfig,
+) -> Result<Vec<Distance>, TaskError> {
+    let merr =
+        |e: crate::model::ModelError| TaskError::Setup(format!("{}: {e}", robot.source.display()));
+    robot
+        .loop_closures
+        .iter()
+        .map(|l| {
+            Ok(Distance {
+                a: BodyPoint::new(m, &l.frame_a, &v3(&l.point_a)).map_err(merr)?,
+                b: BodyPoint::new(m, &l.frame_b, &v3(&l.point_b)).map_err(merr)?,
+                length: l.length,
+            })
+        })
+        .collect()
+}
+
+/// The trajectory file of a trajectory-tracking `[controller.osc]` (relative to the task).
+pub(crate) fn load_trajectory(
+    task: &LoadedTask,
+    cfg: &crate::config::OscControllerConfig,
+) -> Result<(String, crate::reference::trajectory::Trajectory), TaskError> {
+    let file = cfg.trajectory.as_ref().ok_or_else(|| {
+        TaskError::Setup(format!(
+            "reference = \"{}\" needs `trajectory`",
+            cfg.reference
+        ))
+    })?;
+    let base = task
+        .task
+        .source
+        .parent()
+        .unwrap_or(std::path::Path::new("."));
+    let traj = crate::reference::trajectory::Trajectory::load(&base.join(file))
+        .map_err(|e| TaskError::Setup(e.to_string()))?;
+    Ok((file.clone(), traj))
 }
 
 /// The task's `[controller.osc]` and the gains file's `[osc]`, which every OSC controller needs.

@@ -23,7 +23,6 @@ use crate::model::constraints::BodyPoint;
 use crate::model::Model;
 use crate::plant::Observation;
 use crate::reference::gait::{Leg, PeriodicGait, FIVE_LINK_JOINTS};
-use crate::reference::trajectory::Trajectory;
 use nalgebra::{DMatrix, DVector, Vector3};
 
 /// Joint-velocity error accumulators inside the projection windows, per leg role.
@@ -88,16 +87,7 @@ pub fn build(
 ) -> Result<WalkController, TaskError> {
     let setup = TaskError::Setup;
     let (cfg, gains) = super::osc::osc_sections(task)?;
-    let file = cfg
-        .trajectory
-        .as_ref()
-        .ok_or_else(|| setup("reference = \"gait\" needs `trajectory`".into()))?;
-    let base = task
-        .task
-        .source
-        .parent()
-        .unwrap_or(std::path::Path::new("."));
-    let traj = Trajectory::load(&base.join(file)).map_err(|e| setup(e.to_string()))?;
+    let (_, traj) = super::osc::load_trajectory(task, cfg)?;
     let gait = PeriodicGait::new(traj).map_err(|e| setup(e.to_string()))?;
     let robot = task.controller_model();
     let m: Model = build_model(robot)?;
