@@ -20,6 +20,7 @@
 pub mod cli;
 pub mod config;
 pub mod control;
+pub mod endpoint;
 pub mod log;
 pub mod model;
 pub mod plant;

@@ -36,8 +36,8 @@ pub use gains::{
 pub use loader::ConfigKind;
 pub use report::{render, render_all};
 pub use robot::{
-    Actuator, BaseKind, Contact, LoopClosure, NamedFrame, RobotConfig, Spring,
-    QUATERNION_NORM_TOLERANCE,
+    Actuator, BaseKind, Contact, LcmConfig, LoopClosure, NamedFrame, RobotConfig, SafeModeKind,
+    SafetyConfig, Spring, QUATERNION_NORM_TOLERANCE,
 };
 pub use task::{
     ContactLawKind, ControllerConfig, ControllerKind, InitialState, JointPdConfig, LoadedTask,

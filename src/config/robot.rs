@@ -182,6 +182,148 @@ pub struct NamedFrame {
     pub rpy: [f64; 3],
 }
 
+/// The `[lcm]` table: channels, message types, rates and the name mapping of the robot's LCM
+/// interface (issue #7; ecosystem.md §1.7), and its safety limits (`[lcm.safety]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LcmConfig {
+    /// Channel of the robot's state.
+    #[serde(default = "lcm_defaults::state_channel")]
+    pub state_channel: String,
+    /// Its message type (only `lcmt_robot_output`).
+    #[serde(default = "lcm_defaults::state_type")]
+    pub state_type: String,
+    /// Channel of the torque commands.
+    #[serde(default = "lcm_defaults::input_channel")]
+    pub input_channel: String,
+    /// Its message type (only `lcmt_robot_input`).
+    #[serde(default = "lcm_defaults::input_type")]
+    pub input_type: String,
+    /// E-stop channel (`ctl.lcmt_supervisor_command`; any valid message trips safe mode).
+    #[serde(default = "lcm_defaults::estop_channel")]
+    pub estop_channel: String,
+    /// Supervisor control channel (`ctl.lcmt_supervisor_command`, `command = "clear"`).
+    #[serde(default = "lcm_defaults::control_channel")]
+    pub control_channel: String,
+    /// Rate at which `serve-sim` publishes the state (Hz).
+    #[serde(default = "lcm_defaults::state_rate")]
+    pub state_rate: f64,
+    /// Rate of the controller loop against the robot (Hz).
+    #[serde(default = "lcm_defaults::control_rate")]
+    pub control_rate: f64,
+    /// Names in the messages that differ from the model's: message name -> coordinate name
+    /// (`base_qw ..`, a joint, `<joint>dot`) or actuator name. Other names must match exactly.
+    #[serde(default)]
+    pub names: BTreeMap<String, String>,
+    /// Safety supervisor limits.
+    #[serde(default)]
+    pub safety: SafetyConfig,
+}
+
+impl Default for LcmConfig {
+    fn default() -> Self {
+        Self {
+            state_channel: lcm_defaults::state_channel(),
+            state_type: lcm_defaults::state_type(),
+            input_channel: lcm_defaults::input_channel(),
+            input_type: lcm_defaults::input_type(),
+            estop_channel: lcm_defaults::estop_channel(),
+            control_channel: lcm_defaults::control_channel(),
+            state_rate: lcm_defaults::state_rate(),
+            control_rate: lcm_defaults::control_rate(),
+            names: BTreeMap::new(),
+            safety: SafetyConfig::default(),
+        }
+    }
+}
+
+/// What the supervisor sends in safe mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SafeModeKind {
+    /// Damping only: u = −damping × joint velocity.
+    #[default]
+    Damping,
+    /// Zero torque.
+    Zero,
+}
+
+/// The `[lcm.safety]` table (dairlib's input supervisor defaults).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyConfig {
+    /// Joint-velocity limit, rad/s (dairlib: 20).
+    #[serde(default = "lcm_defaults::max_joint_velocity")]
+    pub max_joint_velocity: f64,
+    /// Consecutive ticks over the limit that trip safe mode (dairlib: 10).
+    #[serde(default = "lcm_defaults::velocity_trip_ticks")]
+    pub velocity_trip_ticks: u32,
+    /// Largest age of the state the controller acts on, s.
+    #[serde(default = "lcm_defaults::timeout")]
+    pub state_timeout: f64,
+    /// Largest age of a torque command the robot (serve-sim) applies, s.
+    #[serde(default = "lcm_defaults::timeout")]
+    pub input_timeout: f64,
+    /// What safe mode sends.
+    #[serde(default)]
+    pub safe_mode: SafeModeKind,
+    /// Damping of the safe mode, N m s/rad, one value for every actuator.
+    #[serde(default = "lcm_defaults::damping")]
+    pub damping: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        Self {
+            max_joint_velocity: lcm_defaults::max_joint_velocity(),
+            velocity_trip_ticks: lcm_defaults::velocity_trip_ticks(),
+            state_timeout: lcm_defaults::timeout(),
+            input_timeout: lcm_defaults::timeout(),
+            safe_mode: SafeModeKind::Damping,
+            damping: lcm_defaults::damping(),
+        }
+    }
+}
+
+mod lcm_defaults {
+    pub fn state_channel() -> String {
+        "ROBOT_STATE".into()
+    }
+    pub fn state_type() -> String {
+        "lcmt_robot_output".into()
+    }
+    pub fn input_channel() -> String {
+        "ROBOT_INPUT".into()
+    }
+    pub fn input_type() -> String {
+        "lcmt_robot_input".into()
+    }
+    pub fn estop_channel() -> String {
+        "CTL_ESTOP".into()
+    }
+    pub fn control_channel() -> String {
+        "CTL_SUPERVISOR".into()
+    }
+    pub fn state_rate() -> f64 {
+        2000.0
+    }
+    pub fn control_rate() -> f64 {
+        1000.0
+    }
+    pub fn max_joint_velocity() -> f64 {
+        20.0
+    }
+    pub fn velocity_trip_ticks() -> u32 {
+        10
+    }
+    pub fn timeout() -> f64 {
+        0.02
+    }
+    pub fn damping() -> f64 {
+        1.0
+    }
+}
+
 /// A robot file, as written and, after loading, with resolved paths.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -214,6 +356,9 @@ pub struct RobotConfig {
     /// Coordinates not listed are 0 (the base quaternion defaults to identity).
     #[serde(default)]
     pub poses: BTreeMap<String, BTreeMap<String, f64>>,
+    /// How the robot is reached over LCM (`ctl serve-sim`, `ctl run --endpoint`).
+    #[serde(default)]
+    pub lcm: LcmConfig,
     /// Absolute path of this file (set when loaded).
     #[serde(skip)]
     pub source: PathBuf,
@@ -579,6 +724,8 @@ fn check_fields(r: &RobotConfig, urdf: Option<&UrdfNames>, c: &mut Checker) {
         "contact",
     );
 
+    check_lcm(r, urdf, c);
+
     // Poses: coordinate names and normalised quaternions (not with a placeholder base kind).
     if let (Some(u), false) = (urdf, c.is_poisoned(&kp!["base"])) {
         let names = coordinate_names(r, u);
@@ -674,5 +821,76 @@ pub(crate) fn check_quaternion(
             ),
             format!("a unit quaternion (|norm - 1| <= {QUATERNION_NORM_TOLERANCE})"),
         );
+    }
+}
+
+/// Checks the `[lcm]` table: channel names LCM can carry, supported message types, positive
+/// rates and limits, and names mapped to existing coordinates or actuators.
+fn check_lcm(r: &RobotConfig, urdf: Option<&UrdfNames>, c: &mut Checker) {
+    let l = &r.lcm;
+    for (key, ch) in [
+        ("state_channel", &l.state_channel),
+        ("input_channel", &l.input_channel),
+        ("estop_channel", &l.estop_channel),
+        ("control_channel", &l.control_channel),
+    ] {
+        if ch.is_empty() || ch.len() > 63 || ch.contains('\0') {
+            c.value(
+                kp!["lcm", key],
+                format!("channel `{ch}` cannot be sent over LCM"),
+                "1 to 63 bytes, no NUL",
+            );
+        }
+    }
+    for (key, ty, want) in [
+        ("state_type", &l.state_type, "lcmt_robot_output"),
+        ("input_type", &l.input_type, "lcmt_robot_input"),
+    ] {
+        if ty != want && *ty != format!("dairlib.{want}") {
+            c.value(
+                kp!["lcm", key],
+                format!("unsupported message type `{ty}`"),
+                want,
+            );
+        }
+    }
+    c.positive(kp!["lcm", "state_rate"], l.state_rate);
+    c.positive(kp!["lcm", "control_rate"], l.control_rate);
+    let s = &l.safety;
+    c.positive(
+        kp!["lcm", "safety", "max_joint_velocity"],
+        s.max_joint_velocity,
+    );
+    c.positive(kp!["lcm", "safety", "state_timeout"], s.state_timeout);
+    c.positive(kp!["lcm", "safety", "input_timeout"], s.input_timeout);
+    c.non_negative(kp!["lcm", "safety", "damping"], s.damping);
+    if s.velocity_trip_ticks == 0 {
+        c.value(
+            kp!["lcm", "safety", "velocity_trip_ticks"],
+            "0 ticks",
+            "at least 1",
+        );
+    }
+    if let (Some(u), false) = (urdf, c.is_poisoned(&kp!["base"])) {
+        let names = coordinate_names(r, u);
+        let known: Vec<&str> = names
+            .positions
+            .iter()
+            .chain(&names.velocities)
+            .map(String::as_str)
+            .chain(r.actuators.iter().map(|a| a.name.as_str()))
+            .collect();
+        for (from, target) in &l.names {
+            c.known_name(
+                kp!["lcm", "names", from.as_str()],
+                At::Value,
+                target,
+                known.iter().copied(),
+                (
+                    "coordinate or actuator",
+                    "a position or velocity coordinate or an actuator name",
+                ),
+            );
+        }
     }
 }
