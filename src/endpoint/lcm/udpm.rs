@@ -35,6 +35,8 @@ pub const MAX_DATAGRAM: usize = 65_507;
 /// Longest channel name (bytes), `LCM_MAX_CHANNEL_NAME_LENGTH`.
 pub const MAX_CHANNEL: usize = 63;
 const FRAGMENT_HEADER: usize = 20;
+/// Receive buffer requested when the URL gives none (bytes).
+pub const DEFAULT_RECV_BUF: usize = 4 << 20;
 
 /// Why a datagram was dropped.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -353,8 +355,13 @@ impl Udpm {
         r.set_reuse_address(true).map_err(io)?;
         #[cfg(unix)]
         r.set_reuse_port(true).map_err(io)?;
-        if let Some(b) = o.recv_buf_size {
-            r.set_recv_buffer_size(b).map_err(io)?;
+        // A few fragmented messages must fit while the receiver is busy; the kernel caps the
+        // default request at net.core.rmem_max.
+        match o.recv_buf_size {
+            Some(b) => r.set_recv_buffer_size(b).map_err(io)?,
+            None => {
+                let _ = r.set_recv_buffer_size(DEFAULT_RECV_BUF);
+            }
         }
         let bind = SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, o.port);
         r.bind(&SockAddr::from(bind)).map_err(io)?;
