@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod convert;
+mod endpoint;
 mod inspect;
 mod run;
 mod validate;
@@ -25,6 +26,8 @@ enum Command {
     },
     /// Run a task in the simulator and write runs/<task>-<UTC stamp>/.
     Run(run::RunArgs),
+    /// Run a task's simulation as the robot process over LCM (state out, torques in).
+    ServeSim(endpoint::ServeArgs),
     /// Print model quantities (for cross-checking against other libraries).
     #[command(subcommand)]
     Inspect(inspect::InspectCommand),
@@ -38,6 +41,7 @@ pub fn main() -> ExitCode {
     match cli.command {
         Command::Validate { paths } => validate::run(paths),
         Command::Run(args) => run::run(args),
+        Command::ServeSim(args) => endpoint::serve(args),
         Command::Inspect(cmd) => inspect::run(cmd),
         Command::ConvertTrajectory(args) => convert::run(args),
     }

@@ -36,6 +36,10 @@ pub struct RunArgs {
     /// Port of the live server (0: any free port).
     #[arg(long, default_value_t = 8765)]
     live_port: u16,
+    /// Run the controller against a robot process over LCM instead of the simulator
+    /// (udpm://ADDR:PORT?ttl=N, memq://NAME, file://...); see `ctl serve-sim`.
+    #[arg(long, value_name = "URL")]
+    endpoint: Option<String>,
 }
 
 struct Progress {
@@ -95,6 +99,9 @@ pub fn run(args: RunArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if let Some(url) = &args.endpoint {
+        return super::endpoint::run_against(&task, url, &args.out, args.quiet);
+    }
     let resolved = task.resolved_toml().unwrap_or_default();
     let dir = match make_run_dir(&args.out, &task.task.name) {
         Ok(d) => d,

@@ -6,6 +6,7 @@
 //! (architecture.md: config → models → pipeline → plant → log).
 
 pub mod controller;
+pub mod endpoint;
 pub mod logging;
 pub mod osc;
 pub mod run;

@@ -1,0 +1,672 @@
+//! A task against a robot process over LCM (Diss. 3.4.4, Fig. 3.1; 5.6; architecture.md,
+//! "Plant" and "Time"; issue #7):
+//!
+//! - [`run_endpoint`] (`ctl run TASK --endpoint URL`): the task's controller on its own
+//!   real-time clock at the robot's `lcm.control_rate`, on the newest state received
+//!   ([`RobotLink`]), every command through the safety supervisor. The MCAP log records what
+//!   was received (`/state`, robot time) and sent (`/torque/commanded`, `/torque/sent`), each
+//!   tick's timing (`/timing`) and every fault and supervisor transition (`/events`).
+//! - [`serve_sim`] (`ctl serve-sim TASK --endpoint URL`): the simulator as the robot process
+//!   ([`RobotServer`]): real time (or `rate` × real time), state published at the robot's
+//!   `lcm.state_rate` (at most once per simulation step), the newest torques applied through
+//!   the simulator's modelled actuator delay, and zero torque once the newest command is older
+//!   than `lcm.safety.input_timeout` (the robot side of the supervisor's rule). It holds the
+//!   initial state, publishing it, until the first command arrives (a robot on its gantry).
+//!
+//! Time in both is the robot's clock: serve-sim stamps states with simulated time, and the
+//! controller uses the newest state's stamp, as dairlib's controllers do.
+
+use super::run::{Ending, Observer, INTERRUPT};
+use super::{build_model, build_sim_model, build_world, controller, initial_state, TaskError};
+use crate::config::{LoadedTask, SafeModeKind};
+use crate::endpoint::robot::{LinkConfig, LinkStats, RobotLink, RobotServer, ServerConfig};
+use crate::endpoint::supervisor::{Event as SupEvent, Rejections, SafeAction, SupervisorConfig};
+use crate::log::{
+    topics, Event, Json, JsonLayout, Level, Log, NamedValues, NamedValuesLayout, Recorder,
+    RecorderOptions, State, StateLayout, StateSample,
+};
+use crate::plant::Plant;
+use crate::sim::Simulator;
+use serde::Serialize;
+use std::path::Path;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+/// A task's controller: the walking controller (whose gait also gives the initial state,
+/// Diss. 4.4.1) or any other.
+enum Built {
+    Walk(super::walk::WalkController),
+    Other(Box<dyn controller::Controller>),
+}
+
+/// Builds the controller of a task for a plant with these coordinates, as `run::simulate` does.
+fn build_controller(
+    task: &LoadedTask,
+    q_names: &[String],
+    v_names: &[String],
+) -> Result<Built, TaskError> {
+    let actuators: Vec<(String, String)> = task
+        .robot
+        .actuators
+        .iter()
+        .map(|a| (a.name.clone(), a.joint.clone()))
+        .collect();
+    let gait = task
+        .task
+        .controller
+        .osc
+        .as_ref()
+        .is_some_and(|o| o.reference == "gait");
+    if gait {
+        let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
+        return Ok(Built::Walk(super::walk::build(
+            task, q_names, v_names, &names,
+        )?));
+    }
+    Ok(Built::Other(controller::build(
+        task, q_names, v_names, &actuators,
+    )?))
+}
+
+/// Options of [`serve_sim`].
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    /// Provider URL.
+    pub url: String,
+    /// Simulated seconds per wall-clock second (1: real time).
+    pub rate: f64,
+    /// Override of the task's duration (s).
+    pub duration: Option<f64>,
+    /// How long to hold the initial state waiting for the first command (s).
+    pub wait_for_command: f64,
+}
+
+/// How a served simulation went (`summary.json` of `ctl serve-sim`).
+#[derive(Debug, Clone, Serialize)]
+pub struct ServeSummary {
+    /// Task name.
+    pub task: String,
+    /// How it ended.
+    pub ending: Ending,
+    /// Simulated time reached (s).
+    pub duration: f64,
+    /// Simulation steps.
+    pub steps: u64,
+    /// Wall time of the real-time loop (s).
+    pub wall_time: f64,
+    /// States published.
+    pub states_published: u64,
+    /// State publish rate actually used (Hz).
+    pub state_rate: f64,
+    /// Valid commands received.
+    pub commands: u64,
+    /// Commands rejected.
+    pub commands_rejected: u64,
+    /// Steps run with zero torque because the newest command was too old.
+    pub input_timeout_steps: u64,
+    /// Steps that started more than one step late on the wall clock.
+    pub late_steps: u64,
+    /// Final position coordinates, by name.
+    pub final_q: std::collections::BTreeMap<String, f64>,
+    /// Lowest floating-base height (m), if the robot has one.
+    pub min_base_height: Option<f64>,
+    /// Faults, in order.
+    pub faults: Vec<String>,
+}
+
+fn link_err(e: crate::endpoint::robot::LinkError) -> TaskError {
+    TaskError::Setup(e.to_string())
+}
+
+/// Runs the task's simulation as a robot process on `opts.url` (see the module docs).
+pub fn serve_sim(
+    task: &LoadedTask,
+    opts: &ServeOptions,
+    observer: &mut dyn Observer,
+) -> Result<(ServeSummary, Simulator), TaskError> {
+    if !task.task.perturbations.is_empty() {
+        return Err(TaskError::Setup(
+            "serve-sim does not apply [[perturbations]] yet; run the task in-process".into(),
+        ));
+    }
+    if !(opts.rate > 0.0 && opts.rate.is_finite()) {
+        return Err(TaskError::Setup(format!("rate {} must be > 0", opts.rate)));
+    }
+    let m = build_sim_model(task)?;
+    let (mut q0, mut v0) = initial_state(task, &m)?;
+    let robot = build_model(&task.robot)?;
+    let (nq, nv) = (robot.nq, robot.nv);
+    if m.q_names[..nq] != robot.q_names[..] || m.v_names[..nv] != robot.v_names[..] {
+        return Err(TaskError::Setup(
+            "the simulator's model does not start with the robot's coordinates".into(),
+        ));
+    }
+    if let Built::Walk(w) = build_controller(task, &m.q_names, &m.v_names)? {
+        let dvz = task
+            .task
+            .controller
+            .osc
+            .as_ref()
+            .and_then(|o| o.swing_foot_vz_perturbation);
+        (q0, v0) = super::walk::initial_state(&w, &m.q_names, &m.v_names, dvz.unwrap_or(0.0))?;
+    }
+    let world = build_world(task, m)?;
+    let dt = world.dt;
+    let floating = world
+        .model
+        .bodies
+        .iter()
+        .position(|b| b.joint == crate::model::JointKind::Floating);
+    let base_z = floating.map(|b| world.model.bodies[b].q_idx + 6);
+    let mut sim = Simulator::new(world, q0, v0).map_err(|e| TaskError::Setup(e.to_string()))?;
+    let lcm = &task.robot.lcm;
+    let actuator_names: Vec<String> = task
+        .robot
+        .actuators
+        .iter()
+        .map(|a| a.name.clone())
+        .collect();
+    let mut server = RobotServer::open(ServerConfig {
+        url: opts.url.clone(),
+        state_channel: lcm.state_channel.clone(),
+        input_channel: lcm.input_channel.clone(),
+        q_names: robot.q_names.clone(),
+        v_names: robot.v_names.clone(),
+        actuator_names: actuator_names.clone(),
+        renames: lcm.names.clone(),
+        input_timeout: lcm.safety.input_timeout,
+    })
+    .map_err(link_err)?;
+    let publish_every = ((1.0 / lcm.state_rate / dt).round() as u64).max(1);
+    let duration = opts.duration.unwrap_or(task.task.duration);
+    let n_steps = (duration / dt).round() as u64;
+    let mut s = ServeSummary {
+        task: task.task.name.clone(),
+        ending: Ending::Completed,
+        duration: 0.0,
+        steps: 0,
+        wall_time: 0.0,
+        states_published: 0,
+        state_rate: 1.0 / (publish_every as f64 * dt),
+        commands: 0,
+        commands_rejected: 0,
+        input_timeout_steps: 0,
+        late_steps: 0,
+        final_q: Default::default(),
+        min_base_height: None,
+        faults: Vec::new(),
+    };
+    let zeros = vec![0.0; actuator_names.len()];
+    let mut commanded = zeros.clone();
+    // Hold the initial state until the first command.
+    let hold = Instant::now();
+    let state_period = Duration::from_secs_f64(1.0 / lcm.state_rate);
+    let mut next_publish = hold;
+    while !server.has_command() {
+        if INTERRUPT.load(Ordering::Relaxed) {
+            s.ending = Ending::Interrupted;
+            return Ok((s, sim));
+        }
+        if hold.elapsed().as_secs_f64() > opts.wait_for_command {
+            return Err(TaskError::Setup(format!(
+                "no command on `{}` within {} s",
+                lcm.input_channel, opts.wait_for_command
+            )));
+        }
+        if Instant::now() >= next_publish {
+            let (q, v) = (sim.q().clone(), sim.v().clone());
+            server
+                .publish_state(0.0, &q.as_slice()[..nq], &v.as_slice()[..nv], &zeros)
+                .map_err(link_err)?;
+            next_publish += state_period;
+        }
+        server
+            .wait(next_publish.saturating_duration_since(Instant::now()))
+            .map_err(link_err)?;
+    }
+    let start = Instant::now();
+    let mut timed_out = false;
+    for k in 0..n_steps {
+        if INTERRUPT.load(Ordering::Relaxed) {
+            s.ending = Ending::Interrupted;
+            s.faults
+                .push(format!("interrupted at t = {:.3} s", sim.time()));
+            break;
+        }
+        let due = start + Duration::from_secs_f64(k as f64 * dt / opts.rate);
+        let now = Instant::now();
+        if now > due + Duration::from_secs_f64(dt / opts.rate) {
+            s.late_steps += 1;
+        }
+        // Take commands as they come until this step is due, then everything waiting.
+        loop {
+            let left = due.saturating_duration_since(Instant::now());
+            server.wait(left).map_err(link_err)?;
+            if left.is_zero() {
+                break;
+            }
+        }
+        match server.torques() {
+            Some(u) => {
+                commanded.copy_from_slice(u);
+                if timed_out {
+                    timed_out = false;
+                    s.faults
+                        .push(format!("commands resumed at t = {:.4} s", sim.time()));
+                }
+            }
+            None => {
+                commanded.copy_from_slice(&zeros);
+                s.input_timeout_steps += 1;
+                if !timed_out {
+                    timed_out = true;
+                    s.faults.push(format!(
+                        "newest command older than {} s at t = {:.4} s: zero torque",
+                        lcm.safety.input_timeout,
+                        sim.time()
+                    ));
+                }
+            }
+        }
+        sim.command(&commanded);
+        sim.step();
+        observer.on_step(&sim, &commanded);
+        if let Some(iz) = base_z {
+            let z = sim.q()[iz];
+            s.min_base_height = Some(s.min_base_height.map_or(z, |h: f64| h.min(z)));
+        }
+        if !sim.q().iter().chain(sim.v().iter()).all(|x| x.is_finite()) {
+            s.ending = Ending::Fault;
+            s.faults
+                .push(format!("non-finite state at t = {:.4} s", sim.time()));
+            break;
+        }
+        if (k + 1) % publish_every == 0 {
+            let t = sim.time();
+            let applied = sim.applied_torques().to_vec();
+            let (q, v) = (sim.q(), sim.v());
+            let (q, v) = (q.as_slice()[..nq].to_vec(), v.as_slice()[..nv].to_vec());
+            server
+                .publish_state(t, &q, &v, &applied)
+                .map_err(link_err)?;
+        }
+    }
+    s.wall_time = start.elapsed().as_secs_f64();
+    s.steps = sim.steps();
+    s.duration = sim.time();
+    s.states_published = server.stats.states;
+    s.commands = server.stats.commands;
+    s.commands_rejected = server.stats.rejected;
+    s.final_q = robot
+        .q_names
+        .iter()
+        .zip(sim.q().iter())
+        .map(|(n, x)| (n.clone(), *x))
+        .collect();
+    Ok((s, sim))
+}
+
+/// Options of [`run_endpoint`].
+#[derive(Debug, Clone)]
+pub struct EndpointOptions {
+    /// Provider URL.
+    pub url: String,
+    /// Override of the task's duration (robot time, s).
+    pub duration: Option<f64>,
+    /// How long to wait for the first state (s).
+    pub connect_timeout: f64,
+    /// After the supervisor has tripped on a stale state, how long without any state before
+    /// the run ends as a fault (s).
+    pub lost_timeout: f64,
+}
+
+/// Percentiles of a sample (µs).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+fn percentiles(v: &mut [f64]) -> Percentiles {
+    if v.is_empty() {
+        return Percentiles::default();
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] * 1e6;
+    Percentiles {
+        p50_us: at(0.5),
+        p99_us: at(0.99),
+        max_us: at(1.0),
+    }
+}
+
+/// How a run against a robot went (`summary.json` of `ctl run --endpoint`).
+#[derive(Debug, Clone, Serialize)]
+pub struct EndpointSummary {
+    /// Task name.
+    pub task: String,
+    /// How it ended.
+    pub ending: Ending,
+    /// The provider URL.
+    pub endpoint: String,
+    /// Robot time of the last state (s).
+    pub duration: f64,
+    /// Control ticks.
+    pub ticks: u64,
+    /// Control rate (Hz).
+    pub rate: f64,
+    /// Wall time (s).
+    pub wall_time: f64,
+    /// Lateness of each tick's start behind its deadline.
+    pub tick_jitter: Percentiles,
+    /// Time from a tick's start to its command being sent.
+    pub tick_compute: Percentiles,
+    /// Ticks that ended after the next tick's deadline.
+    pub deadline_misses: u64,
+    /// Age of the state each tick used.
+    pub state_age: Percentiles,
+    /// Link counters.
+    pub link: LinkStats,
+    /// Rejected state messages by kind.
+    pub rejected: Rejections,
+    /// Ticks in which the supervisor clamped a torque.
+    pub clamped_ticks: u64,
+    /// Ticks in safe mode.
+    pub safe_mode_ticks: u64,
+    /// What tripped safe mode, if it did.
+    pub safe_mode: Option<String>,
+    /// Faults and supervisor transitions, in order.
+    pub faults: Vec<String>,
+    /// What the controller measured.
+    pub controller: Option<serde_json::Value>,
+}
+
+/// One control tick, on `/timing`.
+#[derive(Debug, Serialize)]
+struct TickRecord {
+    jitter_us: f64,
+    compute_us: f64,
+    state_age_us: f64,
+    safe_mode: bool,
+    deadline_miss: bool,
+}
+
+struct EndpointLog {
+    rec: Recorder,
+    state: crate::log::Channel<State>,
+    cmd: crate::log::Channel<NamedValues>,
+    sent: crate::log::Channel<NamedValues>,
+    timing: crate::log::Channel<Json<TickRecord>>,
+    events: crate::log::Channel<Log>,
+}
+
+impl EndpointLog {
+    fn create(
+        path: &Path,
+        task: &LoadedTask,
+        q: &[String],
+        v: &[String],
+        actuators: &[String],
+        config: &str,
+    ) -> Result<Self, crate::log::LogError> {
+        let mut rec = Recorder::create(path, RecorderOptions::default())?;
+        let state = rec.channel::<State>(topics::STATE, StateLayout::new(q, v)?)?;
+        let cmd = rec.channel::<NamedValues>(
+            topics::TORQUE_COMMANDED,
+            NamedValuesLayout::torques(actuators)?,
+        )?;
+        let sent =
+            rec.channel::<NamedValues>("/torque/sent", NamedValuesLayout::torques(actuators)?)?;
+        let num = serde_json::json!({"type": "number"});
+        let boolean = serde_json::json!({"type": "boolean"});
+        let timing = rec.channel::<Json<TickRecord>>(
+            "/timing",
+            JsonLayout::new(
+                "ctl.TickTiming",
+                serde_json::json!({
+                    "type": "object",
+                    "properties": {
+                        "jitter_us": num, "compute_us": num, "state_age_us": num,
+                        "safe_mode": boolean, "deadline_miss": boolean
+                    }
+                }),
+            )?,
+        )?;
+        let events = rec.channel::<Log>(topics::EVENTS, ())?;
+        rec.attach(
+            "robot.urdf",
+            "application/xml",
+            task.robot.urdf_text.as_bytes(),
+        )?;
+        rec.attach("resolved.toml", "application/toml", config.as_bytes())?;
+        Ok(Self {
+            rec,
+            state,
+            cmd,
+            sent,
+            timing,
+            events,
+        })
+    }
+
+    fn event(&mut self, t: f64, level: Level, text: &str) -> Result<(), crate::log::LogError> {
+        self.rec
+            .write(&self.events, t, Event::new(level, "ctl.endpoint", text))
+            .map(|_| ())
+    }
+}
+
+/// Runs the task's controller against a robot process (see the module docs). `log` is the
+/// MCAP file to write, if any; `config` the resolved task TOML attached to it.
+pub fn run_endpoint(
+    task: &LoadedTask,
+    opts: &EndpointOptions,
+    log: Option<&Path>,
+    config: &str,
+) -> Result<EndpointSummary, TaskError> {
+    let m = build_model(&task.robot)?;
+    let mut ctrl: Box<dyn controller::Controller> =
+        match build_controller(task, &m.q_names, &m.v_names)? {
+            Built::Walk(w) => Box::new(w),
+            Built::Other(c) => c,
+        };
+    let lcm = &task.robot.lcm;
+    let acts = &task.robot.actuators;
+    let actuator_names: Vec<String> = acts.iter().map(|a| a.name.clone()).collect();
+    let actuated_v = acts
+        .iter()
+        .map(|a| m.joint_v_index(&a.joint))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| TaskError::Setup(e.to_string()))?;
+    let safety = &lcm.safety;
+    let mut link = RobotLink::open(
+        LinkConfig {
+            url: opts.url.clone(),
+            state_channel: lcm.state_channel.clone(),
+            input_channel: lcm.input_channel.clone(),
+            estop_channel: lcm.estop_channel.clone(),
+            control_channel: lcm.control_channel.clone(),
+            q_names: m.q_names.clone(),
+            v_names: m.v_names.clone(),
+            actuator_names: actuator_names.clone(),
+            actuated_v,
+            renames: lcm.names.clone(),
+        },
+        SupervisorConfig {
+            u_min: acts.iter().map(|a| a.torque_min()).collect(),
+            u_max: acts.iter().map(|a| a.u_max).collect(),
+            max_joint_velocity: safety.max_joint_velocity,
+            velocity_trip_ticks: safety.velocity_trip_ticks,
+            state_timeout: safety.state_timeout,
+            safe: match safety.safe_mode {
+                SafeModeKind::Damping => SafeAction::Damping(vec![safety.damping; acts.len()]),
+                SafeModeKind::Zero => SafeAction::Zero,
+            },
+        },
+    )
+    .map_err(link_err)?;
+    let mut rec = match log {
+        Some(p) => Some(
+            EndpointLog::create(p, task, &m.q_names, &m.v_names, &actuator_names, config)
+                .map_err(|e| TaskError::Setup(format!("log: {e}")))?,
+        ),
+        None => None,
+    };
+    link.wait_for_state(Duration::from_secs_f64(opts.connect_timeout))
+        .map_err(link_err)?;
+    let duration = opts.duration.unwrap_or(task.task.duration);
+    let period = Duration::from_secs_f64(1.0 / lcm.control_rate);
+    let mut s = EndpointSummary {
+        task: task.task.name.clone(),
+        ending: Ending::Completed,
+        endpoint: opts.url.clone(),
+        duration: 0.0,
+        ticks: 0,
+        rate: lcm.control_rate,
+        wall_time: 0.0,
+        tick_jitter: Percentiles::default(),
+        tick_compute: Percentiles::default(),
+        deadline_misses: 0,
+        state_age: Percentiles::default(),
+        link: LinkStats::default(),
+        rejected: Rejections::default(),
+        clamped_ticks: 0,
+        safe_mode_ticks: 0,
+        safe_mode: None,
+        faults: Vec::new(),
+        controller: None,
+    };
+    let (mut jitter, mut compute, mut ages) = (Vec::new(), Vec::new(), Vec::new());
+    let mut commanded = vec![0.0; actuator_names.len()];
+    let mut log_error: Option<String> = None;
+    let start = Instant::now();
+    let mut next = start;
+    let mut last_states = 0;
+    loop {
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        }
+        let tick = Instant::now();
+        let late = tick.saturating_duration_since(next).as_secs_f64();
+        if INTERRUPT.load(Ordering::Relaxed) {
+            s.ending = Ending::Interrupted;
+            s.faults
+                .push(format!("interrupted at t = {:.3} s", link.time()));
+            break;
+        }
+        if let Err(e) = link.poll() {
+            s.ending = Ending::Fault;
+            s.faults.push(e.to_string());
+            break;
+        }
+        let t = link.time();
+        if t >= duration - 1e-9 {
+            break;
+        }
+        let age = link.state_age().unwrap_or(f64::INFINITY);
+        if age > opts.lost_timeout {
+            s.ending = Ending::Fault;
+            s.faults.push(format!(
+                "no state for {age:.2} s: the robot process stopped?"
+            ));
+            break;
+        }
+        let u = ctrl.tick(link.observation());
+        commanded.copy_from_slice(u);
+        let sent = match link.send(&commanded) {
+            Ok(x) => x.to_vec(),
+            Err(e) => {
+                s.ending = Ending::Fault;
+                s.faults.push(e.to_string());
+                break;
+            }
+        };
+        let done = Instant::now();
+        let took = (done - tick).as_secs_f64();
+        next += period;
+        let miss = done > next;
+        if miss {
+            s.deadline_misses += 1;
+            next = done; // skip the missed ticks, no burst to catch up
+        }
+        s.ticks += 1;
+        jitter.push(late);
+        compute.push(took);
+        ages.push(age);
+        let events: Vec<SupEvent> = link.supervisor_mut().take_events().collect();
+        let safe = link.supervisor().safe_mode().is_some();
+        for e in &events {
+            let text = match e {
+                SupEvent::Tripped { t, fault } => format!("safe mode at t = {t:.4} s: {fault}"),
+                SupEvent::Cleared { t } => format!("safe mode cleared at t = {t:.4} s"),
+                SupEvent::Ignored { t, what } => format!("at t = {t:.4} s: {what}"),
+            };
+            s.faults.push(text);
+        }
+        if let Some(r) = rec.as_mut() {
+            let res = (|| -> Result<(), crate::log::LogError> {
+                let obs = link.observation();
+                if link.stats.states != last_states {
+                    r.rec.write(
+                        &r.state,
+                        t,
+                        StateSample {
+                            q: obs.q.as_slice(),
+                            v: obs.v.as_slice(),
+                        },
+                    )?;
+                }
+                r.rec.write(&r.cmd, t, &commanded[..])?;
+                r.rec.write(&r.sent, t, &sent[..])?;
+                r.rec.write(
+                    &r.timing,
+                    t,
+                    &TickRecord {
+                        jitter_us: late * 1e6,
+                        compute_us: took * 1e6,
+                        state_age_us: age * 1e6,
+                        safe_mode: safe,
+                        deadline_miss: miss,
+                    },
+                )?;
+                let n = s.faults.len();
+                for f in &s.faults[n - events.len()..] {
+                    r.event(t, Level::Warning, f)?;
+                }
+                Ok(())
+            })();
+            if let Err(e) = res {
+                log_error.get_or_insert(e.to_string());
+            }
+        }
+        last_states = link.stats.states;
+    }
+    s.wall_time = start.elapsed().as_secs_f64();
+    s.duration = link.time();
+    s.tick_jitter = percentiles(&mut jitter);
+    s.tick_compute = percentiles(&mut compute);
+    s.state_age = percentiles(&mut ages);
+    s.link = link.stats;
+    let sup = link.supervisor();
+    s.rejected = sup.rejected;
+    s.clamped_ticks = sup.clamped_ticks;
+    s.safe_mode_ticks = sup.safe_ticks;
+    s.safe_mode = sup.safe_mode().map(|f| f.to_string());
+    s.controller = ctrl.report();
+    if let Some(mut r) = rec {
+        let t = s.duration.max(0.0);
+        let _ = r.event(t, Level::Info, &format!("run ended: {:?}", s.ending));
+        if let Err(e) = r.rec.finish() {
+            log_error.get_or_insert(e.to_string());
+        }
+    }
+    if let Some(e) = log_error {
+        s.faults.push(format!("log error: {e}"));
+    }
+    Ok(s)
+}
