@@ -33,16 +33,25 @@ fn in_process_final(task: &ctl::config::LoadedTask) -> BTreeMap<String, f64> {
 
 #[test]
 fn rabbit_walk_over_memq_matches_the_in_process_run() {
+    closed_loop_over_memq("memq://closed_loop_rabbit", 0.0, 0.0, 0.03);
+}
+
+/// Faults injected on the robot side: 5 % of the state messages dropped, the rest delayed by
+/// 5 ms. The walk must still succeed (no fall, no safe mode).
+#[test]
+fn rabbit_walk_survives_dropped_and_delayed_states() {
+    closed_loop_over_memq("memq://closed_loop_faults", 0.05, 0.005, 0.10);
+}
+
+fn closed_loop_over_memq(url: &'static str, drop: f64, delay: f64, tol: f64) {
     let task = rabbit();
     let reference = in_process_final(&task);
-    let url = "memq://closed_loop_rabbit";
     let serve_task = task.clone();
     let server = std::thread::spawn(move || {
         let opts = ServeOptions {
-            url: url.into(),
-            rate: 1.0,
-            duration: None,
-            wait_for_command: 20.0,
+            drop_states: drop,
+            state_delay: delay,
+            ..ServeOptions::new(url)
         };
         serve_sim(&serve_task, &opts, &mut ()).map(|(s, _)| s)
     });
@@ -71,8 +80,11 @@ fn rabbit_walk_over_memq_matches_the_in_process_run() {
         "final planar_x {x:.4} m (in-process {:.4}), planar_z {z:.4} m (in-process {:.4})",
         reference["planar_x"], reference["planar_z"]
     );
-    assert!((x - reference["planar_x"]).abs() < 0.03);
-    assert!((z - reference["planar_z"]).abs() < 0.03, "fell: z = {z}");
+    assert!((x - reference["planar_x"]).abs() < tol);
+    assert!((z - reference["planar_z"]).abs() < tol, "fell: z = {z}");
+    if drop > 0.0 {
+        assert!(s.states_dropped > 0);
+    }
     // The log has what was received and sent, the timing and the events.
     let report = ctl::log::read_log(&log).unwrap();
     let count = |t: &str| {
@@ -82,7 +94,9 @@ fn rabbit_walk_over_memq_matches_the_in_process_run() {
             .find(|c| c.topic == t)
             .map_or(0, |c| c.message_count)
     };
-    assert!(count("/state") > 800);
+    // The newest state of each tick that had a new one (several may arrive within one tick).
+    assert!(count("/state") > 100 && count("/state") <= c.link.states);
+    assert!(c.link.states > 800, "{} states received", c.link.states);
     assert_eq!(count("/torque/sent"), c.ticks);
     assert_eq!(count("/timing"), c.ticks);
 }

@@ -35,6 +35,12 @@ pub struct ServeArgs {
     /// How long to hold the initial state waiting for the first command (s).
     #[arg(long, default_value_t = 30.0)]
     wait: f64,
+    /// Fault injection: fraction of state messages not sent (0..1).
+    #[arg(long, default_value_t = 0.0)]
+    drop_states: f64,
+    /// Fault injection: extra delay of every state message (s).
+    #[arg(long, default_value_t = 0.0)]
+    delay_states: f64,
     /// Folder in which the run folder is made.
     #[arg(long, default_value = "runs")]
     out: PathBuf,
@@ -143,6 +149,8 @@ pub fn serve(args: ServeArgs) -> ExitCode {
         rate: args.rate,
         duration: None,
         wait_for_command: args.wait,
+        drop_states: args.drop_states,
+        state_delay: args.delay_states,
     };
     let result = endpoint::serve_sim(&task, &opts, &mut log);
     let (mut s, _sim) = match result {

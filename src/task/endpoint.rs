@@ -27,6 +27,7 @@ use crate::log::{
 };
 use crate::plant::Plant;
 use crate::sim::Simulator;
+use rand::{Rng, SeedableRng};
 use serde::Serialize;
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -79,6 +80,24 @@ pub struct ServeOptions {
     pub duration: Option<f64>,
     /// How long to hold the initial state waiting for the first command (s).
     pub wait_for_command: f64,
+    /// Fault injection: the fraction of state messages not sent (seeded, `sim.seed`).
+    pub drop_states: f64,
+    /// Fault injection: extra delay of every state message (s).
+    pub state_delay: f64,
+}
+
+impl ServeOptions {
+    /// Real time, no injected faults, 30 s to wait for the first command.
+    pub fn new(url: &str) -> Self {
+        Self {
+            url: url.to_string(),
+            rate: 1.0,
+            duration: None,
+            wait_for_command: 30.0,
+            drop_states: 0.0,
+            state_delay: 0.0,
+        }
+    }
 }
 
 /// How a served simulation went (`summary.json` of `ctl serve-sim`).
@@ -106,6 +125,8 @@ pub struct ServeSummary {
     pub input_timeout_steps: u64,
     /// Steps that started more than one step late on the wall clock.
     pub late_steps: u64,
+    /// State messages dropped by fault injection.
+    pub states_dropped: u64,
     /// Final position coordinates, by name.
     pub final_q: std::collections::BTreeMap<String, f64>,
     /// Lowest floating-base height (m), if the robot has one.
@@ -192,6 +213,7 @@ pub fn serve_sim(
         commands_rejected: 0,
         input_timeout_steps: 0,
         late_steps: 0,
+        states_dropped: 0,
         final_q: Default::default(),
         min_base_height: None,
         faults: Vec::new(),
@@ -224,6 +246,11 @@ pub fn serve_sim(
             .wait(next_publish.saturating_duration_since(Instant::now()))
             .map_err(link_err)?;
     }
+    // Fault injection (drop, delay) on the state messages.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(task.task.sim.seed);
+    let delay = Duration::from_secs_f64(opts.state_delay.max(0.0));
+    type Pending = (Instant, f64, Vec<f64>, Vec<f64>, Vec<f64>);
+    let mut delayed: std::collections::VecDeque<Pending> = Default::default();
     let start = Instant::now();
     let mut timed_out = false;
     for k in 0..n_steps {
@@ -282,14 +309,29 @@ pub fn serve_sim(
             break;
         }
         if (k + 1) % publish_every == 0 {
-            let t = sim.time();
-            let applied = sim.applied_torques().to_vec();
-            let (q, v) = (sim.q(), sim.v());
-            let (q, v) = (q.as_slice()[..nq].to_vec(), v.as_slice()[..nv].to_vec());
-            server
-                .publish_state(t, &q, &v, &applied)
-                .map_err(link_err)?;
+            // The last state is never dropped: it tells the controller the run is over.
+            if rng.random::<f64>() < opts.drop_states && k + 1 < n_steps {
+                s.states_dropped += 1;
+            } else {
+                let (q, v) = (sim.q(), sim.v());
+                delayed.push_back((
+                    Instant::now() + delay,
+                    sim.time(),
+                    q.as_slice()[..nq].to_vec(),
+                    v.as_slice()[..nv].to_vec(),
+                    sim.applied_torques().to_vec(),
+                ));
+            }
         }
+        while delayed.front().is_some_and(|d| d.0 <= Instant::now()) {
+            if let Some((_, t, q, v, u)) = delayed.pop_front() {
+                server.publish_state(t, &q, &v, &u).map_err(link_err)?;
+            }
+        }
+    }
+    for (due, t, q, v, u) in delayed {
+        std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        server.publish_state(t, &q, &v, &u).map_err(link_err)?;
     }
     s.wall_time = start.elapsed().as_secs_f64();
     s.steps = sim.steps();
