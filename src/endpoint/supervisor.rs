@@ -185,7 +185,12 @@ impl Supervisor {
                 )));
             }
         }
-        if cfg.u_min.iter().zip(&cfg.u_max).any(|(a, b)| !(a <= b)) {
+        if cfg
+            .u_min
+            .iter()
+            .zip(&cfg.u_max)
+            .any(|(a, b)| a.partial_cmp(b) != Some(std::cmp::Ordering::Less) && a != b)
+        {
             return Err(ConfigError("u_min > u_max".into()));
         }
         if !(cfg.max_joint_velocity > 0.0 && cfg.state_timeout > 0.0) {
@@ -293,7 +298,8 @@ impl Supervisor {
             let worst = joint_v
                 .iter()
                 .enumerate()
-                .filter(|(_, v)| !(v.abs() <= self.cfg.max_joint_velocity))
+                // NaN counts as over the limit.
+                .filter(|(_, v)| v.is_nan() || v.abs() > self.cfg.max_joint_velocity)
                 .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
             match worst {
                 Some((actuator, &velocity)) => {

@@ -36,7 +36,7 @@ use std::time::{Duration, Instant};
 /// A task's controller: the walking controller (whose gait also gives the initial state,
 /// Diss. 4.4.1) or any other.
 enum Built {
-    Walk(super::walk::WalkController),
+    Walk(Box<super::walk::WalkController>),
     Other(Box<dyn controller::Controller>),
 }
 
@@ -60,9 +60,9 @@ fn build_controller(
         .is_some_and(|o| o.reference == "gait");
     if gait {
         let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
-        return Ok(Built::Walk(super::walk::build(
+        return Ok(Built::Walk(Box::new(super::walk::build(
             task, q_names, v_names, &names,
-        )?));
+        )?)));
     }
     Ok(Built::Other(controller::build(
         task, q_names, v_names, &actuators,
@@ -513,7 +513,7 @@ pub fn run_endpoint(
     let m = build_model(&task.robot)?;
     let mut ctrl: Box<dyn controller::Controller> =
         match build_controller(task, &m.q_names, &m.v_names)? {
-            Built::Walk(w) => Box::new(w),
+            Built::Walk(w) => w,
             Built::Other(c) => c,
         };
     let lcm = &task.robot.lcm;
