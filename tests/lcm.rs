@@ -4,7 +4,8 @@
 //! `PROPTEST_CASES` for a longer run); lcmlog and memq round trips; a fragmented round trip over
 //! real UDP multicast inside a network namespace this test creates (skipped with a reason when
 //! that is not possible); and interoperability with PyPI `lcm` (lcm-gen-generated Python
-//! types), skipped with a reason when it is not installed.
+//! types from `schema`'s definitions) through an lcmlog and over udpm both ways (short and
+//! fragmented messages), skipped with a reason when it is not installed.
 
 use ctl::endpoint::lcm::lcmlog::{LogReader, LogWriter};
 use ctl::endpoint::lcm::udpm::{frame, Reassembler};
@@ -393,8 +394,8 @@ proptest! {
 /// Runs `f` inside a network namespace of its own (loopback only, multicast on, a route for
 /// 224.0.0.0/4 on lo; ecosystem.md §1.8), by re-running this test binary there with
 /// `CTL_LCM_NETNS_CHILD=<test name>`. `None` (with the reason printed) if that is impossible.
-fn in_own_netns(test: &str) -> Option<std::process::Output> {
-    let ns = format!("ctl_lcm_{}_{}", std::process::id(), test.len());
+fn in_own_netns(test: &str, env: &[(&str, &str)]) -> Option<std::process::Output> {
+    let ns = format!("ctl_lcm_{}_{}", std::process::id(), test.len() % 1000);
     let setup = Command::new("ip").args(["netns", "add", &ns]).output();
     match setup {
         Ok(o) if o.status.success() => {}
@@ -432,6 +433,7 @@ fn in_own_netns(test: &str) -> Option<std::process::Output> {
         .arg(exe)
         .args([test, "--exact", "--nocapture", "--test-threads=1"])
         .env("CTL_LCM_NETNS_CHILD", test)
+        .envs(env.iter().copied())
         .output()
         .unwrap();
     Some(out)
@@ -504,7 +506,7 @@ fn udpm_fragmented_round_trip_in_own_netns() {
         udpm_round_trip_body();
         return;
     }
-    let Some(out) = in_own_netns(NAME) else {
+    let Some(out) = in_own_netns(NAME, &[]) else {
         return;
     };
     let text = String::from_utf8_lossy(&out.stdout);
@@ -591,4 +593,114 @@ print("python ok")
     assert_eq!(m.effort_names, strings(&["a", "bb", ""]));
     assert_eq!(m.efforts, vec![1e-300, -0.0, 3.25]);
     assert!(m.efforts[1].is_sign_negative());
+}
+
+/// The udpm body of the Python interop test, inside the namespace: Python `lcm` (liblcm's C
+/// UDPM provider) publishes `lcmt_robot_output` and answers each `lcmt_robot_input` from `ctl`
+/// with one of its own; `ctl` decodes Python's messages and Python checks `ctl`'s, and a
+/// fragmented (LC03) message goes each way.
+fn python_udpm_body(gen_dir: &str) {
+    let url = "udpm://239.255.76.67:7667?ttl=0";
+    let mut lcm = Lcm::new(url).unwrap();
+    let script = r#"
+import sys, lcm, select
+sys.path.insert(0, sys.argv[1])
+from dairlib import lcmt_robot_output, lcmt_robot_input
+lc = lcm.LCM("udpm://239.255.76.67:7667?ttl=0")
+got = []
+def on_input(ch, data):
+    m = lcmt_robot_input.decode(data)
+    got.append(m)
+    r = lcmt_robot_output()
+    r.utime = m.utime + 1; r.num_positions = len(m.efforts); r.num_velocities = 0; r.num_efforts = 0
+    r.position_names = list(m.effort_names); r.position = [2 * x for x in m.efforts]
+    r.velocity_names = []; r.velocity = []; r.effort_names = []; r.effort = []; r.imu_accel = [0.0, 0.0, 9.81]
+    lc.publish("PY_STATE", r.encode())
+lc.subscribe("CTL_INPUT", on_input)
+print("ready", flush=True)
+while len(got) < 2:
+    if select.select([lc.fileno()], [], [], 10.0)[0]:
+        lc.handle()
+    else:
+        sys.exit("timeout")
+assert got[0].effort_names == ["hip", "knee"], got[0].effort_names
+assert len(got[1].efforts) == 10000 and got[1].efforts[9999] == 9999.0
+print("python udpm ok", flush=True)
+"#;
+    let mut py = Command::new("python3")
+        .args(["-u", "-c", script, gen_dir])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = std::io::BufReader::new(py.stdout.take().unwrap());
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut out, &mut line).unwrap();
+    assert_eq!(line.trim(), "ready");
+    let mut big = vector_a();
+    big.effort_names = (0..10_000).map(|i| format!("j{i}")).collect();
+    big.efforts = (0..10_000).map(f64::from).collect();
+    assert!(big.encode().unwrap().len() > 65_507);
+    let mut rx = Received::default();
+    for msg in [vector_a(), big] {
+        lcm.publish("CTL_INPUT", &msg).unwrap();
+        let deadline = Instant::now() + Duration::from_secs(5);
+        let reply = loop {
+            assert!(Instant::now() < deadline, "no reply from Python");
+            if lcm.recv(Duration::from_millis(100), &mut rx).unwrap() && rx.channel == "PY_STATE" {
+                break RobotOutput::decode(&rx.data).unwrap();
+            }
+        };
+        assert_eq!(reply.utime, msg.utime + 1);
+        assert_eq!(reply.position_names, msg.effort_names);
+        let doubled: Vec<f64> = msg.efforts.iter().map(|x| 2.0 * x).collect();
+        assert_eq!(reply.position, doubled);
+    }
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut out, &mut rest).unwrap();
+    assert!(py.wait().unwrap().success(), "{rest}");
+    assert!(rest.contains("python udpm ok"), "{rest}");
+    println!("python interop over udpm: ok");
+}
+
+#[test]
+fn interop_with_python_lcm_over_udpm_in_own_netns() {
+    const NAME: &str = "interop_with_python_lcm_over_udpm_in_own_netns";
+    if let Ok(dir) = std::env::var("CTL_LCM_PY_TYPES") {
+        if is_child(NAME) {
+            python_udpm_body(&dir);
+            return;
+        }
+    }
+    let ok = Command::new("python3")
+        .args(["-c", "import lcm"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !(ok && Command::new("lcm-gen").arg("--version").output().is_ok()) {
+        println!("skipped: Python `lcm` with lcm-gen not installed (pip install lcm)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    for t in [&schema::ROBOT_OUTPUT, &schema::ROBOT_INPUT] {
+        let f = dir.path().join(format!("{}.lcm", t.name));
+        std::fs::write(&f, t.lcm_text()).unwrap();
+        assert!(Command::new("lcm-gen")
+            .args(["--python", "--ppath"])
+            .arg(dir.path())
+            .arg(&f)
+            .status()
+            .unwrap()
+            .success());
+    }
+    let types = dir.path().display().to_string();
+    let Some(out) = in_own_netns(NAME, &[("CTL_LCM_PY_TYPES", &types)]) else {
+        return;
+    };
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    assert!(
+        out.status.success(),
+        "{text}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(text.contains("python interop over udpm: ok"), "{text}");
 }
