@@ -328,3 +328,46 @@ fn estop_latches_and_only_a_clear_command_releases_it() {
     );
     assert!(link.observation().q.iter().all(|x| x.is_finite()));
 }
+
+/// The robot file's `[lcm]` table is validated like the rest: channel names LCM cannot carry,
+/// unsupported message types, bad limits and names mapped to no coordinate are reported.
+#[test]
+fn lcm_section_errors_are_reported_by_validate() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("robots/five_link.toml")).unwrap();
+    let urdf = root.join("robots/urdf/five_link_biped.urdf");
+    let text = text
+        .replace(
+            "urdf = \"urdf/five_link_biped.urdf\"",
+            &format!("urdf = \"{}\"", urdf.display()),
+        )
+        .replace(
+            "state_channel = \"RABBIT_STATE\"",
+            &format!(
+                "state_channel = \"{}\"\nstate_type = \"lcmt_cassie_out\"\n[lcm.names]\nknee = \"left_knee_pn\"",
+                "X".repeat(64)
+            ),
+        )
+        .replace("velocity_trip_ticks = 10", "velocity_trip_ticks = 0")
+        .replace("state_timeout = 0.02", "state_timeout = -1");
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("robot.toml");
+    std::fs::write(&f, text).unwrap();
+    let report = ctl::config::validate_path(&f);
+    let msgs: Vec<String> = report
+        .files
+        .iter()
+        .flat_map(|r| r.errors.iter().map(|e| e.message.clone()))
+        .collect();
+    let all = msgs.join("\n");
+    println!("{all}");
+    for want in [
+        "cannot be sent over LCM",
+        "unsupported message type `lcmt_cassie_out`",
+        "left_knee_pn",
+        "0 ticks",
+        "state_timeout",
+    ] {
+        assert!(all.contains(want), "missing `{want}` in:\n{all}");
+    }
+}
