@@ -371,3 +371,29 @@ fn lcm_section_errors_are_reported_by_validate() {
         assert!(all.contains(want), "missing `{want}` in:\n{all}");
     }
 }
+
+/// Names in the robot's messages are matched to the model by name; a mismatch stops the link
+/// with an error that lists every missing and unknown name.
+#[test]
+fn mismatched_state_names_are_a_clear_error() {
+    let url = "memq://closed_loop_names";
+    let (cfg, sup) = link_config(url);
+    let mut link = RobotLink::open(cfg, sup).unwrap();
+    let mut robot = RobotServer::open(ServerConfig {
+        url: url.into(),
+        state_channel: "S".into(),
+        input_channel: "I".into(),
+        q_names: vec!["q0".into(), "knee".into()],
+        v_names: vec!["v0".into(), "v1".into()],
+        actuator_names: vec!["u0".into(), "u1".into()],
+        renames: BTreeMap::new(),
+        input_timeout: 0.02,
+    })
+    .unwrap();
+    robot
+        .publish_state(0.0, &[0.0, 0.0], &[0.0, 0.0], &[0.0, 0.0])
+        .unwrap();
+    let e = link.wait(Duration::from_secs(1)).unwrap_err().to_string();
+    println!("{e}");
+    assert!(e.contains("missing q1; unknown knee"), "{e}");
+}
