@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 mod convert;
+mod endpoint;
 mod inspect;
 mod run;
 mod sweep;
@@ -28,6 +29,8 @@ enum Command {
     Run(run::RunArgs),
     /// Run a parameter study (cells x trials in parallel) and tabulate and plot it.
     Sweep(sweep::SweepArgs),
+    /// Run a task's simulation as the robot process over LCM (state out, torques in).
+    ServeSim(endpoint::ServeArgs),
     /// Print model quantities (for cross-checking against other libraries).
     #[command(subcommand)]
     Inspect(inspect::InspectCommand),
@@ -42,6 +45,7 @@ pub fn main() -> ExitCode {
         Command::Validate { paths } => validate::run(paths),
         Command::Run(args) => run::run(args),
         Command::Sweep(args) => sweep::run(args),
+        Command::ServeSim(args) => endpoint::serve(args),
         Command::Inspect(cmd) => inspect::run(cmd),
         Command::ConvertTrajectory(args) => convert::run(args),
     }

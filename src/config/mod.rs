@@ -38,8 +38,8 @@ pub use gains::{
 pub use loader::ConfigKind;
 pub use report::{render, render_all};
 pub use robot::{
-    Actuator, BaseKind, Contact, LoopClosure, NamedFrame, RobotConfig, Spring,
-    QUATERNION_NORM_TOLERANCE,
+    Actuator, BaseKind, Contact, LcmConfig, LoopClosure, NamedFrame, RobotConfig, SafeModeKind,
+    SafetyConfig, Spring, QUATERNION_NORM_TOLERANCE,
 };
 pub use sweep::{
     linspace, load_sweep, lookup, value_text, HeatmapConfig, SuccessCriterion, SweepConfig,
