@@ -90,3 +90,43 @@ pub fn build(
         }
     }
 }
+
+/// The task's controller for a plant with coordinates `q_names`, `v_names` (its actuators are
+/// the robot file's), and the initial state a trajectory-tracking controller starts from: the
+/// walk's gait at t = 0 with its swing-foot perturbation (Diss. 4.4.1), the jump's first knot at
+/// rest (Diss. 4.5). `None`: the task's `[initial]` applies.
+#[allow(clippy::type_complexity)]
+pub fn build_with_start(
+    task: &LoadedTask,
+    q_names: &[String],
+    v_names: &[String],
+) -> Result<
+    (
+        Box<dyn Controller>,
+        Option<(nalgebra::DVector<f64>, nalgebra::DVector<f64>)>,
+    ),
+    TaskError,
+> {
+    let actuators: Vec<(String, String)> = task
+        .robot
+        .actuators
+        .iter()
+        .map(|a| (a.name.clone(), a.joint.clone()))
+        .collect();
+    let osc = task.task.controller.osc.as_ref();
+    match osc.map_or("", |o| o.reference.as_str()) {
+        "jump" => {
+            let j = super::jump::build(task, q_names, v_names, &actuators)?;
+            let start = super::jump::initial_state(&j, q_names, v_names);
+            Ok((Box::new(j), Some(start)))
+        }
+        "gait" => {
+            let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
+            let w = super::walk::build(task, q_names, v_names, &names)?;
+            let dvz = osc.and_then(|o| o.swing_foot_vz_perturbation);
+            let start = super::walk::initial_state(&w, q_names, v_names, dvz.unwrap_or(0.0))?;
+            Ok((Box::new(w), Some(start)))
+        }
+        _ => Ok((build(task, q_names, v_names, &actuators)?, None)),
+    }
+}

@@ -33,42 +33,6 @@ use std::path::Path;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
-/// A task's controller: the walking controller (whose gait also gives the initial state,
-/// Diss. 4.4.1) or any other.
-enum Built {
-    Walk(Box<super::walk::WalkController>),
-    Other(Box<dyn controller::Controller>),
-}
-
-/// Builds the controller of a task for a plant with these coordinates, as `run::simulate` does.
-fn build_controller(
-    task: &LoadedTask,
-    q_names: &[String],
-    v_names: &[String],
-) -> Result<Built, TaskError> {
-    let actuators: Vec<(String, String)> = task
-        .robot
-        .actuators
-        .iter()
-        .map(|a| (a.name.clone(), a.joint.clone()))
-        .collect();
-    let gait = task
-        .task
-        .controller
-        .osc
-        .as_ref()
-        .is_some_and(|o| o.reference == "gait");
-    if gait {
-        let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
-        return Ok(Built::Walk(Box::new(super::walk::build(
-            task, q_names, v_names, &names,
-        )?)));
-    }
-    Ok(Built::Other(controller::build(
-        task, q_names, v_names, &actuators,
-    )?))
-}
-
 /// Options of [`serve_sim`].
 #[derive(Debug, Clone)]
 pub struct ServeOptions {
@@ -162,14 +126,8 @@ pub fn serve_sim(
             "the simulator's model does not start with the robot's coordinates".into(),
         ));
     }
-    if let Built::Walk(w) = build_controller(task, &m.q_names, &m.v_names)? {
-        let dvz = task
-            .task
-            .controller
-            .osc
-            .as_ref()
-            .and_then(|o| o.swing_foot_vz_perturbation);
-        (q0, v0) = super::walk::initial_state(&w, &m.q_names, &m.v_names, dvz.unwrap_or(0.0))?;
+    if let (_, Some(start)) = controller::build_with_start(task, &m.q_names, &m.v_names)? {
+        (q0, v0) = start;
     }
     let world = build_world(task, m)?;
     let dt = world.dt;
@@ -511,11 +469,7 @@ pub fn run_endpoint(
     config: &str,
 ) -> Result<EndpointSummary, TaskError> {
     let m = build_model(&task.robot)?;
-    let mut ctrl: Box<dyn controller::Controller> =
-        match build_controller(task, &m.q_names, &m.v_names)? {
-            Built::Walk(w) => w,
-            Built::Other(c) => c,
-        };
+    let (mut ctrl, _) = controller::build_with_start(task, &m.q_names, &m.v_names)?;
     let lcm = &task.robot.lcm;
     let acts = &task.robot.actuators;
     let actuator_names: Vec<String> = acts.iter().map(|a| a.name.clone()).collect();

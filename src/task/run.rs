@@ -415,37 +415,11 @@ pub fn simulate(
         .iter()
         .map(|a| (a.name.clone(), a.joint.clone()))
         .collect();
-    let reference = task
-        .task
-        .controller
-        .osc
-        .as_ref()
-        .map_or("", |o| o.reference.as_str());
-    let mut ctrl: Box<dyn controller::Controller> = if reference == "jump" {
-        // The jump starts in the trajectory's initial pose, at rest (Diss. 4.5).
-        let j = super::jump::build(task, &world.model.q_names, &world.model.v_names, &actuators)?;
-        (q0, v0) = super::jump::initial_state(&j, &world.model.q_names, &world.model.v_names);
-        Box::new(j)
-    } else if reference == "gait" {
-        // The walk starts on its gait (Diss. 4.4.1), swing foot perturbed if asked.
-        let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
-        let w = super::walk::build(task, &world.model.q_names, &world.model.v_names, &names)?;
-        let dvz = task
-            .task
-            .controller
-            .osc
-            .as_ref()
-            .and_then(|o| o.swing_foot_vz_perturbation);
-        (q0, v0) = super::walk::initial_state(
-            &w,
-            &world.model.q_names,
-            &world.model.v_names,
-            dvz.unwrap_or(0.0),
-        )?;
-        Box::new(w)
-    } else {
-        controller::build(task, &world.model.q_names, &world.model.v_names, &actuators)?
-    };
+    let (mut ctrl, start) =
+        controller::build_with_start(task, &world.model.q_names, &world.model.v_names)?;
+    if let Some((q, v)) = start {
+        (q0, v0) = (q, v);
+    }
     let dt = world.dt;
     let floating = world.model.bodies[..robot_bodies]
         .iter()
