@@ -1,0 +1,439 @@
+//! The per-knot projection of C3 (c3.md §2.3, §3; the "MIQP" step of Diss. 5.5.1): given
+//! ZW = z + w at one knot, find the closest point (in a diagonal weight U) of the knot's
+//! complementarity set
+//!
+//! ```text
+//! min_δ (δ − ZW)ᵀ U (δ − ZW)   s.t.  0 ≤ λ ⊥ E x + F λ + H u + c ≥ 0,   δ = [x; λ; u]
+//! ```
+//!
+//! Three projections:
+//! - [`Projection::Miqp`] — exact, the reference (DAIRLab/c3 `core/c3_miqp.cc` with Gurobi):
+//!   the big-M MIQP of c3.md §2.3 (0 ≤ λ ≤ M(1 − b), 0 ≤ gap ≤ M b, variables in ±10⁴) solved
+//!   to global optimality without Gurobi by **branch-and-bound over its QP relaxations**. The
+//!   relaxation of b ∈ [0, 1] projected onto (λ_j, gap_j) is exactly {λ_j ≥ 0, gap_j ≥ 0,
+//!   λ_j + gap_j ≤ M} (eliminate b_j = gap_j / M), so a node fixes, per pair, λ_j = 0 (b_j = 1),
+//!   gap_j = 0 (b_j = 0) or leaves it relaxed; each node is a strictly convex QP (the dense
+//!   Goldfarb–Idnani solver of [`crate::control::qp`]) whose optimum bounds every leaf below it.
+//!   Depth-first, branching on the pair with the largest min(λ_j, gap_j); a node is pruned when
+//!   infeasible or not better than the incumbent; the incumbent of the previous solve's mode at
+//!   the same (ADMM iteration, knot) — shifted in time — is tried first (warm start, Diss.
+//!   5.5.3). The result is the global optimum (tests compare it with enumeration of all 2^m
+//!   modes, [`project_miqp_enumerate`]).
+//! - [`Projection::C3Plus`] — the closed form of c3.md §3.2 on z = [x; λ; u; η] with η the copy
+//!   of the gap: per pair, λ = 0, η = max(η_c, 0) if √b·η_c > √a·λ_c, else λ = max(λ_c, 0),
+//!   η = 0; x, u pass through.
+//! - [`Projection::Qp`] — the convex relaxation C3QP of c3.md §3.1: U's λ block replaced by αF,
+//!   plus ½(1 − α)λᵀFλ, subject to λ ≥ 0 and gap ≥ 0 (not complementary in general; needs F
+//!   positive semidefinite, the symmetric part is used).
+//!
+//! Weights of exactly zero (the cartpole's U_u = 0: u is not in its constraints) make the QPs
+//! only semidefinite; they are raised to 10⁻¹⁰·max U so each QP is strictly convex and a
+//! variable the constraints do not involve keeps its value. The same regularised weights are
+//! used by all three exact methods, so they agree with each other.
+
+use super::lcs::LcsKnot;
+use super::C3Error;
+use crate::control::qp::{DenseQp, QpSettings, QpSolver, QpStatus};
+use nalgebra::{DMatrix, DVector};
+
+/// Bound on every variable of the MIQP (c3.md §2.3, `kVariableBounds`).
+pub const MIQP_VARIABLE_BOUND: f64 = 1e4;
+
+/// Which projection the ADMM uses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// Exact big-M MIQP by branch-and-bound, with the big-M constant.
+    Miqp {
+        /// M of 0 ≤ λ ≤ M(1 − b), 0 ≤ gap ≤ M b (reference default 1000).
+        big_m: f64,
+    },
+    /// C3+ closed form (z extended by η, the gap copy).
+    C3Plus,
+    /// The QP relaxation C3QP with its α (reference default 0.01).
+    Qp {
+        /// α of c3.md §3.1, in (0, 1].
+        alpha: f64,
+    },
+}
+
+impl Projection {
+    /// `miqp`, `c3plus` or `qp`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Projection::Miqp { .. } => "miqp",
+            Projection::C3Plus => "c3plus",
+            Projection::Qp { .. } => "qp",
+        }
+    }
+}
+
+/// Complementarity mode of one pair.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Pair {
+    Relaxed,
+    /// λ_j = 0 (b_j = 1).
+    LambdaZero,
+    /// gap_j = 0 (b_j = 0).
+    GapZero,
+}
+
+/// Result of an exact projection.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MiqpResult {
+    /// The projected point δ = [x; λ; u].
+    pub delta: DVector<f64>,
+    /// Weighted squared distance (δ − ZW)ᵀ U (δ − ZW) (regularised weights).
+    pub objective: f64,
+    /// Per pair: true if λ_j = 0 (b_j = 1), false if the gap is 0.
+    pub mode: Vec<bool>,
+    /// QP relaxations solved.
+    pub nodes: usize,
+}
+
+/// Weights with zeros raised to 10⁻¹⁰·max (strict convexity; see the module docs).
+pub(crate) fn regularised(w: &[f64]) -> Vec<f64> {
+    let top = w.iter().copied().fold(0.0, f64::max).max(1e-300);
+    w.iter().map(|&x| x.max(1e-10 * top)).collect()
+}
+
+/// Reusable workspace of the exact and the QP projection of one knot.
+#[derive(Debug)]
+pub struct KnotProjector {
+    qp: DenseQp,
+    solver: QpSolver,
+    /// Previous solve's mode per ADMM iteration (MIQP warm start).
+    pub(crate) modes: Vec<Option<Vec<bool>>>,
+}
+
+impl KnotProjector {
+    /// A projector; `warm_start` turns on the QP solver's active-set warm start.
+    pub fn new(warm_start: bool) -> Self {
+        let settings = QpSettings {
+            warm_start,
+            ..QpSettings::default()
+        };
+        Self {
+            qp: DenseQp::new(0, 0, 0),
+            solver: QpSolver::new(settings).expect("default QP settings are valid"),
+            modes: Vec::new(),
+        }
+    }
+
+    /// Fills the MIQP node QP's cost and rows (bounds set per node by [`Self::set_node`]).
+    fn setup_miqp(&mut self, knot: &LcsKnot, w: &[f64], zw: &DVector<f64>) {
+        let (n, m, k) = knot.dims();
+        let nz = n + m + k;
+        self.qp.resize(nz, 0, 3 * m + nz);
+        let qp = &mut self.qp;
+        {
+            let mut p = qp.P_mut();
+            p.fill(0.0);
+            for j in 0..nz {
+                p[(j, j)] = 2.0 * w[j];
+            }
+        }
+        {
+            let mut q = qp.q_mut();
+            for j in 0..nz {
+                q[j] = -2.0 * w[j] * zw[j];
+            }
+        }
+        let mut a = qp.A_in_mut();
+        a.fill(0.0);
+        for j in 0..m {
+            a[(j, n + j)] = 1.0;
+            for c in 0..n {
+                a[(m + j, c)] = knot.E[(j, c)];
+                a[(2 * m + j, c)] = knot.E[(j, c)];
+            }
+            for c in 0..m {
+                a[(m + j, n + c)] = knot.F[(j, c)];
+                a[(2 * m + j, n + c)] = knot.F[(j, c)];
+            }
+            a[(2 * m + j, n + j)] += 1.0;
+            for c in 0..k {
+                a[(m + j, n + m + c)] = knot.H[(j, c)];
+                a[(2 * m + j, n + m + c)] = knot.H[(j, c)];
+            }
+        }
+        for v in 0..nz {
+            a[(3 * m + v, v)] = 1.0;
+        }
+        for v in 0..nz {
+            qp.l_mut()[3 * m + v] = -MIQP_VARIABLE_BOUND;
+            qp.u_mut()[3 * m + v] = MIQP_VARIABLE_BOUND;
+        }
+    }
+
+    /// Row bounds of a node.
+    fn set_node(&mut self, c: &DVector<f64>, big_m: f64, pairs: &[Pair]) {
+        let m = pairs.len();
+        let mut lo = vec![0.0; 3 * m];
+        let mut hi = vec![0.0; 3 * m];
+        let (l, u) = (&mut lo, &mut hi);
+        for (j, p) in pairs.iter().enumerate() {
+            let cj = c[j];
+            // λ_j row, gap row (A_in·δ = gap − c), sum row.
+            let (lam, gap, sum) = match p {
+                Pair::Relaxed => ((0.0, big_m), (0.0, big_m), big_m),
+                Pair::LambdaZero => ((0.0, 0.0), (0.0, big_m), f64::INFINITY),
+                Pair::GapZero => ((0.0, big_m), (0.0, 0.0), f64::INFINITY),
+            };
+            l[j] = lam.0;
+            u[j] = lam.1;
+            l[m + j] = gap.0 - cj;
+            u[m + j] = gap.1 - cj;
+            l[2 * m + j] = f64::NEG_INFINITY;
+            u[2 * m + j] = sum - cj;
+        }
+        self.qp.l_mut().rows_mut(0, 3 * m).copy_from_slice(&lo);
+        self.qp.u_mut().rows_mut(0, 3 * m).copy_from_slice(&hi);
+    }
+
+    /// Solves the current node: Some((δ, weighted distance)) if solved.
+    fn solve_node(&mut self, w: &[f64], zw: &DVector<f64>) -> Option<(DVector<f64>, f64)> {
+        let sol = self.solver.solve(&self.qp);
+        if sol.status != QpStatus::Solved {
+            return None;
+        }
+        let d = sol.x.clone();
+        let obj = (0..d.len()).map(|j| w[j] * (d[j] - zw[j]).powi(2)).sum();
+        Some((d, obj))
+    }
+
+    /// Exact MIQP projection by branch-and-bound (module docs). `warm` is a mode to try first.
+    pub fn project_miqp(
+        &mut self,
+        knot: &LcsKnot,
+        weights: &[f64],
+        zw: &DVector<f64>,
+        big_m: f64,
+        warm: Option<&[bool]>,
+    ) -> Result<MiqpResult, C3Error> {
+        let (n, m, _) = knot.dims();
+        let w = regularised(weights);
+        self.setup_miqp(knot, &w, zw);
+        let mut nodes = 0;
+        let mut best: Option<(DVector<f64>, f64)> = None;
+        if let Some(mode) = warm.filter(|mo| mo.len() == m) {
+            let pairs: Vec<Pair> = mode
+                .iter()
+                .map(|&b| if b { Pair::LambdaZero } else { Pair::GapZero })
+                .collect();
+            self.set_node(&knot.c, big_m, &pairs);
+            nodes += 1;
+            best = self.solve_node(&w, zw);
+        }
+        let scale = zw.amax().max(1.0);
+        let tol = 1e-9 * scale;
+        let mut stack = vec![vec![Pair::Relaxed; m]];
+        while let Some(pairs) = stack.pop() {
+            self.set_node(&knot.c, big_m, &pairs);
+            nodes += 1;
+            let Some((d, obj)) = self.solve_node(&w, zw) else {
+                continue;
+            };
+            if let Some((_, b)) = &best {
+                if obj >= *b - 1e-12 * b.abs().max(1e-300) {
+                    continue;
+                }
+            }
+            let gap = knot.gap(
+                &d.rows(0, n).into_owned(),
+                &d.rows(n, m).into_owned(),
+                &d.rows(n + m, d.len() - n - m).into_owned(),
+            );
+            // Branch on the most violated relaxed pair.
+            let mut worst: Option<(usize, f64)> = None;
+            for j in 0..m {
+                if pairs[j] != Pair::Relaxed {
+                    continue;
+                }
+                let v = d[n + j].min(gap[j]);
+                if v > tol && worst.is_none_or(|(_, wv)| v > wv) {
+                    worst = Some((j, v));
+                }
+            }
+            match worst {
+                None => best = Some((d, obj)),
+                Some((j, _)) => {
+                    let mut a = pairs.clone();
+                    let mut b = pairs;
+                    a[j] = Pair::LambdaZero;
+                    b[j] = Pair::GapZero;
+                    // Explore first the side the warm mode (else the smaller value) suggests.
+                    let lambda_first = match warm {
+                        Some(mo) if mo.len() == m => mo[j],
+                        _ => d[n + j] <= gap[j],
+                    };
+                    if lambda_first {
+                        stack.push(b);
+                        stack.push(a);
+                    } else {
+                        stack.push(a);
+                        stack.push(b);
+                    }
+                }
+            }
+        }
+        let Some((delta, objective)) = best else {
+            return Err(C3Error::Projection(format!(
+                "the big-M MIQP (M = {big_m}) has no feasible point"
+            )));
+        };
+        let gap = gap_of(knot, &delta);
+        let mode = (0..m).map(|j| delta[n + j].abs() <= gap[j].abs()).collect();
+        Ok(MiqpResult {
+            delta,
+            objective,
+            mode,
+            nodes,
+        })
+    }
+
+    /// The QP relaxation C3QP (c3.md §3.1).
+    pub fn project_qp(
+        &mut self,
+        knot: &LcsKnot,
+        weights: &[f64],
+        zw: &DVector<f64>,
+        alpha: f64,
+    ) -> Result<DVector<f64>, C3Error> {
+        let (n, m, k) = knot.dims();
+        let nz = n + m + k;
+        let w = regularised(weights);
+        let fs: DMatrix<f64> = (&knot.F + knot.F.transpose()) * 0.5;
+        let freg = 1e-10 * fs.amax().max(1e-300);
+        self.qp.resize(nz, 0, 2 * m);
+        let qp = &mut self.qp;
+        {
+            let mut p = qp.P_mut();
+            p.fill(0.0);
+            for j in (0..n).chain(n + m..nz) {
+                p[(j, j)] = w[j];
+            }
+            for r in 0..m {
+                for c in 0..m {
+                    p[(n + r, n + c)] = fs[(r, c)];
+                }
+                p[(n + r, n + r)] += freg;
+            }
+        }
+        {
+            let lc = zw.rows(n, m);
+            let flc = &fs * lc * alpha;
+            let mut q = qp.q_mut();
+            for j in (0..n).chain(n + m..nz) {
+                q[j] = -w[j] * zw[j];
+            }
+            for r in 0..m {
+                q[n + r] = -flc[r];
+            }
+        }
+        {
+            let mut a = qp.A_in_mut();
+            a.fill(0.0);
+            for j in 0..m {
+                a[(j, n + j)] = 1.0;
+                for c in 0..n {
+                    a[(m + j, c)] = knot.E[(j, c)];
+                }
+                for c in 0..m {
+                    a[(m + j, n + c)] = knot.F[(j, c)];
+                }
+                for c in 0..k {
+                    a[(m + j, n + m + c)] = knot.H[(j, c)];
+                }
+            }
+        }
+        for j in 0..m {
+            qp.l_mut()[j] = 0.0;
+            qp.u_mut()[j] = f64::INFINITY;
+            qp.l_mut()[m + j] = -knot.c[j];
+            qp.u_mut()[m + j] = f64::INFINITY;
+        }
+        let sol = self.solver.solve(&self.qp);
+        if sol.status != QpStatus::Solved {
+            return Err(C3Error::Projection(format!(
+                "QP projection: {:?} ({:?})",
+                sol.status, sol.reason
+            )));
+        }
+        Ok(sol.x.clone())
+    }
+}
+
+/// gap = E x + F λ + H u + c of δ = [x; λ; u].
+fn gap_of(knot: &LcsKnot, d: &DVector<f64>) -> DVector<f64> {
+    let (n, m, k) = knot.dims();
+    knot.gap(
+        &d.rows(0, n).into_owned(),
+        &d.rows(n, m).into_owned(),
+        &d.rows(n + m, k).into_owned(),
+    )
+}
+
+/// The MIQP projection by enumerating all 2^m modes (one QP each, big-M bounds and variable
+/// bounds as in the MIQP): the brute-force reference of the tests, viable for small m only.
+pub fn project_miqp_enumerate(
+    knot: &LcsKnot,
+    weights: &[f64],
+    zw: &DVector<f64>,
+    big_m: f64,
+) -> Result<MiqpResult, C3Error> {
+    let (_, m, _) = knot.dims();
+    if m > 20 {
+        return Err(C3Error::Setting(format!(
+            "enumeration of 2^{m} modes is not viable"
+        )));
+    }
+    let w = regularised(weights);
+    let mut p = KnotProjector::new(false);
+    p.setup_miqp(knot, &w, zw);
+    let mut best: Option<MiqpResult> = None;
+    for bits in 0u32..(1 << m) {
+        let mode: Vec<bool> = (0..m).map(|j| bits >> j & 1 == 1).collect();
+        let pairs: Vec<Pair> = mode
+            .iter()
+            .map(|&b| if b { Pair::LambdaZero } else { Pair::GapZero })
+            .collect();
+        p.set_node(&knot.c, big_m, &pairs);
+        if let Some((d, obj)) = p.solve_node(&w, zw) {
+            if best.as_ref().is_none_or(|b| obj < b.objective) {
+                best = Some(MiqpResult {
+                    delta: d,
+                    objective: obj,
+                    mode,
+                    nodes: 0,
+                });
+            }
+        }
+    }
+    let mut best = best.ok_or_else(|| C3Error::Projection("no feasible mode".into()))?;
+    best.nodes = 1 << m;
+    Ok(best)
+}
+
+/// The C3+ closed-form projection (c3.md §3.2) of zw = [x; λ; u; η] with λ weights `a` and η
+/// weights `b` (both ≥ 0, length m).
+pub fn project_c3plus(
+    zw: &DVector<f64>,
+    n: usize,
+    m: usize,
+    k: usize,
+    a: &[f64],
+    b: &[f64],
+) -> DVector<f64> {
+    let mut d = zw.clone();
+    for j in 0..m {
+        let (lc, ec) = (zw[n + j], zw[n + m + k + j]);
+        if b[j].sqrt() * ec > a[j].sqrt() * lc {
+            d[n + j] = 0.0;
+            d[n + m + k + j] = ec.max(0.0);
+        } else {
+            d[n + j] = lc.max(0.0);
+            d[n + m + k + j] = 0.0;
+        }
+    }
+    d
+}
