@@ -6,6 +6,7 @@ use std::process::ExitCode;
 mod convert;
 mod inspect;
 mod run;
+mod run_lcs;
 mod validate;
 
 /// Model-based control of dynamic robots through contact.

@@ -84,6 +84,9 @@ pub fn run(args: RunArgs) -> ExitCode {
     if let Some(d) = args.duration {
         sets.push(("duration".into(), d.to_string()));
     }
+    if config::is_lcs_task(&args.task) {
+        return super::run_lcs::run(&args.task, &sets, &args.out, args.quiet);
+    }
     let task = match config::load_task(&args.task, &sets) {
         Ok(t) => t,
         Err(e) => {

@@ -43,6 +43,8 @@ pub(crate) enum Loaded {
     Robot(Box<RobotConfig>),
     Task(Box<LoadedTask>),
     Gains(Box<GainsConfig>),
+    /// A task with `model = "lcs"` ([`super::lcs`]).
+    LcsTask(Box<super::lcs::LcsTaskConfig>),
 }
 
 /// One file seen by the loader.
@@ -111,6 +113,10 @@ impl Loader {
                 ConfigKind::Gains => {
                     let (v, e) = gains::check(&doc, self);
                     (v.map(|v| Loaded::Gains(Box::new(v))), e)
+                }
+                ConfigKind::Task if super::lcs::is_lcs(&doc) => {
+                    let (v, e) = super::lcs::check(&doc);
+                    (v.map(|v| Loaded::LcsTask(Box::new(v))), e)
                 }
                 ConfigKind::Task => {
                     let (v, e) = task::check(&doc, self);

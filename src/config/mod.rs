@@ -19,6 +19,7 @@ mod check;
 mod document;
 mod error;
 mod gains;
+mod lcs;
 mod loader;
 mod overrides;
 mod report;
@@ -32,6 +33,10 @@ pub use error::{ConfigError, ConfigErrors};
 pub use gains::{
     BlockWeights, C3Gains, GainsConfig, ImpactInvariance, LcsCoordinates, ObjectiveKind, OscGains,
     OscObjective, RunningGait, ScaledDiag, Workspace, STANCE_FOOT,
+};
+pub use lcs::{
+    CostMatrix, LcsC3, LcsCost, LcsInitial, LcsMatrices, LcsSuccess, LcsTaskConfig, ProjectionName,
+    Rows, TerminalCost,
 };
 pub use loader::ConfigKind;
 pub use report::{render, render_all};
@@ -74,8 +79,29 @@ pub fn load_task(
 ) -> Result<LoadedTask, ConfigErrors> {
     match Loader::load_one(path.as_ref(), ConfigKind::Task, overrides)? {
         Loaded::Task(t) => Ok(*t),
+        Loaded::LcsTask(_) => Err(document::single(ConfigError::whole_file(
+            path.as_ref(),
+            "this is an LCS task (model = \"lcs\"): load it with load_lcs_task",
+        ))),
         _ => Err(ConfigErrors::default()),
     }
+}
+
+/// Loads an LCS task file (`model = "lcs"`, [`LcsTaskConfig`]) with `overrides` applied.
+pub fn load_lcs_task(
+    path: impl AsRef<Path>,
+    overrides: &[(String, String)],
+) -> Result<LcsTaskConfig, ConfigErrors> {
+    match Loader::load_one(path.as_ref(), ConfigKind::Task, overrides)? {
+        Loaded::LcsTask(t) => Ok(*t),
+        _ => Err(ConfigErrors::default()),
+    }
+}
+
+/// True if the file at `path` is a task with `model = "lcs"` (it reads and parses the file;
+/// false if it cannot).
+pub fn is_lcs_task(path: impl AsRef<Path>) -> bool {
+    document::Document::read(path.as_ref()).is_ok_and(|d| lcs::is_lcs(&d))
 }
 
 /// Splits a `--set` argument `key.path=value` at the first `=`.

@@ -5,6 +5,7 @@
 //! This is the only layer that sees both config types and the simulator/controllers
 //! (architecture.md: config → models → pipeline → plant → log).
 
+pub mod c3;
 pub mod controller;
 pub mod logging;
 pub mod osc;
