@@ -48,17 +48,33 @@ fn c3_balances_the_cartpole_with_each_projection() {
         assert_eq!(s.fallbacks, 0, "{projection}: {:?}", s.first_failure);
         assert_eq!(s.success, Some(true), "{projection}: {s:?}");
         // Cart position and pole angle (and the velocities) near 0 at the end.
-        assert!(s.final_state[0].abs() < 1e-3, "{projection}: {:?}", s.final_state);
-        assert!(s.final_state[1].abs() < 1e-3, "{projection}: {:?}", s.final_state);
+        assert!(
+            s.final_state[0].abs() < 1e-3,
+            "{projection}: {:?}",
+            s.final_state
+        );
+        assert!(
+            s.final_state[1].abs() < 1e-3,
+            "{projection}: {:?}",
+            s.final_state
+        );
         assert!(s.final_max_abs < 1e-2, "{projection}: {:?}", s.final_state);
         // The right wall carried load (the start is inside it, so its force is what turns the
         // pole back) and the left wall was not needed.
-        assert!(s.contact_steps[0] >= 5, "{projection}: {:?}", s.contact_steps);
+        assert!(
+            s.contact_steps[0] >= 5,
+            "{projection}: {:?}",
+            s.contact_steps
+        );
         assert!(s.max_lambda[0] > 5.0, "{projection}: {:?}", s.max_lambda);
         assert_eq!(s.solves, 700);
         assert!(s.solve_time.p50_us > 0.0 && s.solve_time.p99_us >= s.solve_time.p50_us);
         if projection == "\"miqp\"" {
-            assert!(s.projection_nodes_mean >= 50.0, "{}", s.projection_nodes_mean);
+            assert!(
+                s.projection_nodes_mean >= 50.0,
+                "{}",
+                s.projection_nodes_mean
+            );
         }
     }
 }
@@ -75,7 +91,10 @@ fn without_control_the_pole_falls_against_the_wall() {
     for _ in 0..400 {
         x = lcs.simulate(&x, &u).unwrap().0;
         inside = if x.amax() <= 0.1 { inside + 1 } else { 0 };
-        assert!(inside < 30, "the uncontrolled cartpole must not balance: {x}");
+        assert!(
+            inside < 30,
+            "the uncontrolled cartpole must not balance: {x}"
+        );
     }
 }
 
@@ -96,14 +115,26 @@ fn wrong_dimensions_are_located_and_named() {
             "H = [\n    [0.0],\n]",
             "lcs.H is 1×1, expected 2×1",
         ),
-        ("c = [0.35, 0.35]", "c = [0.35]", "lcs.c has 1 entries, expected 2"),
+        (
+            "c = [0.35, 0.35]",
+            "c = [0.35]",
+            "lcs.c has 1 entries, expected 2",
+        ),
         (
             "U = [1000.0, 1000.0, 1000.0, 1000.0, 1.0, 1.0, 0.0]",
             "U = [1000.0, 1.0, 0.0]",
             "c3.U has 3 entries, expected 7",
         ),
-        ("x = [0.1, -0.5, 0.5, -0.4]", "x = [0.1]", "initial.x has 1 entries, expected 4"),
-        ("rho_scale = 2.0", "rho_scale = -2.0", "rho_scale = -2 is not positive"),
+        (
+            "x = [0.1, -0.5, 0.5, -0.4]",
+            "x = [0.1]",
+            "initial.x has 1 entries, expected 4",
+        ),
+        (
+            "rho_scale = 2.0",
+            "rho_scale = -2.0",
+            "rho_scale = -2 is not positive",
+        ),
     ];
     for (from, to, want) in cases {
         let path = write_bad(tmp.path(), from, to);
@@ -123,8 +154,8 @@ fn wrong_dimensions_are_located_and_named() {
     }
     // C3+ without η weights.
     let path = write_bad(tmp.path(), "G_eta = [1.0, 1.0]\n", "");
-    let e = config::load_lcs_task(&path, &[("c3.projection".into(), "\"c3plus\"".into())])
-        .unwrap_err();
+    let e =
+        config::load_lcs_task(&path, &[("c3.projection".into(), "\"c3plus\"".into())]).unwrap_err();
     assert!(e.to_string().contains("needs c3.G_eta"), "{e}");
 }
 
@@ -146,7 +177,11 @@ fn ctl_run_writes_the_folder_and_reports_solve_times() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     assert!(stdout.contains("p50") && stdout.contains("p99") && stdout.contains("success"));
     let dir = PathBuf::from(stdout.trim().lines().last().unwrap());
     let summary: serde_json::Value =

@@ -16,7 +16,11 @@ pub(super) fn run(task: &Path, sets: &[(String, String)], out: &Path, quiet: boo
         return ExitCode::from(2);
     }
     // The LCS loop is deterministic: there is no seed to set.
-    let sets: Vec<(String, String)> = sets.iter().filter(|(k, _)| k != "sim.seed").cloned().collect();
+    let sets: Vec<(String, String)> = sets
+        .iter()
+        .filter(|(k, _)| k != "sim.seed")
+        .cloned()
+        .collect();
     let cfg = match config::load_lcs_task(task, &sets) {
         Ok(t) => t,
         Err(e) => {
@@ -28,7 +32,10 @@ pub(super) fn run(task: &Path, sets: &[(String, String)], out: &Path, quiet: boo
     let dir = match make_run_dir(out, &cfg.name) {
         Ok(d) => d,
         Err(e) => {
-            eprintln!("error: cannot create a run folder under {}: {e}", out.display());
+            eprintln!(
+                "error: cannot create a run folder under {}: {e}",
+                out.display()
+            );
             return ExitCode::from(2);
         }
     };

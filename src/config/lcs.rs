@@ -267,7 +267,12 @@ fn check_rows(c: &mut Checker, path: KeyPath, rows: &Rows, shape: (usize, usize)
     if (rows.len(), cols) != shape {
         c.value(
             path,
-            format!("{name} is {}×{cols}, expected {}×{}", rows.len(), shape.0, shape.1),
+            format!(
+                "{name} is {}×{cols}, expected {}×{}",
+                rows.len(),
+                shape.0,
+                shape.1
+            ),
             what.to_string(),
         );
     }
@@ -296,7 +301,13 @@ fn check_vec(c: &mut Checker, path: KeyPath, v: &[f64], len: usize, what: &str) 
 fn check_cost(c: &mut Checker, path: KeyPath, m: &CostMatrix, n: usize, what: &str) {
     match m {
         CostMatrix::Diagonal(v) => {
-            check_vec(c, path.clone(), v, n, &format!("{n} diagonal entries ({what})"));
+            check_vec(
+                c,
+                path.clone(),
+                v,
+                n,
+                &format!("{n} diagonal entries ({what})"),
+            );
             for (i, x) in v.iter().enumerate() {
                 if *x < 0.0 {
                     c.value(
@@ -321,7 +332,11 @@ fn check_weights(c: &mut Checker, path: KeyPath, v: &[f64], len: usize, what: &s
     check_vec(c, path.clone(), v, len, what);
     for (i, x) in v.iter().enumerate() {
         if *x < 0.0 {
-            c.value(path.join(i), format!("{path}[{i}] = {x} is negative"), ">= 0");
+            c.value(
+                path.join(i),
+                format!("{path}[{i}] = {x} is negative"),
+                ">= 0",
+            );
         }
     }
 }
@@ -349,14 +364,62 @@ pub(crate) fn check(doc: &Document) -> (Option<LcsTaskConfig>, Vec<ConfigError>)
         if m == 0 {
             c.value(kp!["lcs", "D"], "D has no columns", "an n×m matrix, m >= 1");
         }
-        check_rows(&mut c, kp!["lcs", "A"], &l.A, (n, n), &format!("n×n ({dims})"));
-        check_rows(&mut c, kp!["lcs", "B"], &l.B, (n, k), &format!("n×k ({dims})"));
-        check_rows(&mut c, kp!["lcs", "D"], &l.D, (n, m), &format!("n×m ({dims})"));
-        check_vec(&mut c, kp!["lcs", "d"], &l.d, n, &format!("n entries ({dims})"));
-        check_rows(&mut c, kp!["lcs", "E"], &l.E, (m, n), &format!("m×n ({dims})"));
-        check_rows(&mut c, kp!["lcs", "F"], &l.F, (m, m), &format!("m×m ({dims})"));
-        check_rows(&mut c, kp!["lcs", "H"], &l.H, (m, k), &format!("m×k ({dims})"));
-        check_vec(&mut c, kp!["lcs", "c"], &l.c, m, &format!("m entries ({dims})"));
+        check_rows(
+            &mut c,
+            kp!["lcs", "A"],
+            &l.A,
+            (n, n),
+            &format!("n×n ({dims})"),
+        );
+        check_rows(
+            &mut c,
+            kp!["lcs", "B"],
+            &l.B,
+            (n, k),
+            &format!("n×k ({dims})"),
+        );
+        check_rows(
+            &mut c,
+            kp!["lcs", "D"],
+            &l.D,
+            (n, m),
+            &format!("n×m ({dims})"),
+        );
+        check_vec(
+            &mut c,
+            kp!["lcs", "d"],
+            &l.d,
+            n,
+            &format!("n entries ({dims})"),
+        );
+        check_rows(
+            &mut c,
+            kp!["lcs", "E"],
+            &l.E,
+            (m, n),
+            &format!("m×n ({dims})"),
+        );
+        check_rows(
+            &mut c,
+            kp!["lcs", "F"],
+            &l.F,
+            (m, m),
+            &format!("m×m ({dims})"),
+        );
+        check_rows(
+            &mut c,
+            kp!["lcs", "H"],
+            &l.H,
+            (m, k),
+            &format!("m×k ({dims})"),
+        );
+        check_vec(
+            &mut c,
+            kp!["lcs", "c"],
+            &l.c,
+            m,
+            &format!("m entries ({dims})"),
+        );
 
         let co = &t.cost;
         if co.horizon == 0 {
@@ -413,7 +476,9 @@ pub(crate) fn check(doc: &Document) -> (Option<LcsTaskConfig>, Vec<ConfigError>)
             if min < -1e-12 * f.amax().max(1.0) {
                 c.value(
                     kp!["lcs", "F"],
-                    format!("projection = \"qp\" needs F positive semidefinite (λ_min = {min:.3e})"),
+                    format!(
+                        "projection = \"qp\" needs F positive semidefinite (λ_min = {min:.3e})"
+                    ),
                     "an F with positive semidefinite symmetric part, or another projection",
                 );
             }
@@ -439,7 +504,13 @@ pub(crate) fn check(doc: &Document) -> (Option<LcsTaskConfig>, Vec<ConfigError>)
                 }
             }
         }
-        check_vec(&mut c, kp!["initial", "x"], &t.initial.x, n, &format!("n = {n}"));
+        check_vec(
+            &mut c,
+            kp!["initial", "x"],
+            &t.initial.x,
+            n,
+            &format!("n = {n}"),
+        );
         if let Some(s) = &t.success {
             c.positive(kp!["success", "state_box"], s.state_box);
             if s.hold_steps == 0 {

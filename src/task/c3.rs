@@ -221,8 +221,12 @@ impl Log {
         let l = rec
             .channel(
                 "/lcs/lambda",
-                NamedValuesLayout::new("ctl.LcsLambda", "plant LCP solution λ", &names("lambda", m))
-                    .map_err(e)?,
+                NamedValuesLayout::new(
+                    "ctl.LcsLambda",
+                    "plant LCP solution λ",
+                    &names("lambda", m),
+                )
+                .map_err(e)?,
             )
             .map_err(e)?;
         let s = rec
@@ -339,7 +343,8 @@ pub fn simulate_lcs(cfg: &LcsTaskConfig, dir: Option<&Path>) -> Result<LcsSummar
         s.steps = step + 1;
         if !x.iter().all(|v| v.is_finite()) {
             s.ending = super::run::Ending::Fault;
-            s.faults.push(format!("non-finite state at step {}", step + 1));
+            s.faults
+                .push(format!("non-finite state at step {}", step + 1));
             break;
         }
         if let Some(crit) = &cfg.success {

@@ -14,6 +14,9 @@ use super::lemke::{lemke, LemkeError};
 use super::C3Error;
 use nalgebra::{DMatrix, DVector};
 
+/// (rows, columns).
+type Shape = (usize, usize);
+
 /// The matrices of one knot. Shapes: A n×n, B n×k, D n×m, d n, E m×n, F m×m, H m×k, c m.
 #[allow(non_snake_case)]
 #[derive(Clone, Debug, PartialEq)]
@@ -45,7 +48,7 @@ impl LcsKnot {
     /// Checks that every matrix has the shape implied by A (n), D (m) and B (k).
     pub fn check(&self) -> Result<(), C3Error> {
         let (n, m, k) = self.dims();
-        let shapes: [(&'static str, (usize, usize), (usize, usize)); 8] = [
+        let shapes: [(&str, Shape, Shape); 8] = [
             ("A", self.A.shape(), (n, n)),
             ("B", self.B.shape(), (n, k)),
             ("D", self.D.shape(), (n, m)),
@@ -85,7 +88,11 @@ impl LcsKnot {
     }
 
     /// λ solving the LCP (F, E x + H u + c) (Lemke).
-    pub fn solve_lcp(&self, x: &DVector<f64>, u: &DVector<f64>) -> Result<DVector<f64>, LemkeError> {
+    pub fn solve_lcp(
+        &self,
+        x: &DVector<f64>,
+        u: &DVector<f64>,
+    ) -> Result<DVector<f64>, LemkeError> {
         let q = &self.E * x + &self.H * u + &self.c;
         lemke(&self.F, &q)
     }
@@ -182,12 +189,6 @@ impl Lcs {
                 ..k.clone()
             })
             .collect();
-        (
-            Lcs {
-                knots,
-                dt: self.dt,
-            },
-            s,
-        )
+        (Lcs { knots, dt: self.dt }, s)
     }
 }

@@ -247,7 +247,11 @@ impl C3 {
         if c.u.len() != nz {
             return bad("U diagonal length (size of z)", nz, c.u.len());
         }
-        if c.g.iter().chain(c.u.iter()).any(|&x| !(x >= 0.0 && x.is_finite())) {
+        if c.g
+            .iter()
+            .chain(c.u.iter())
+            .any(|&x| !(x >= 0.0 && x.is_finite()))
+        {
             return Err(C3Error::Setting(
                 "G and U entries must be finite and >= 0".into(),
             ));
@@ -519,8 +523,7 @@ impl C3 {
         let s = self.scale;
         let mut x: Vec<DVector<f64>> = fin.z.iter().map(|z| z.rows(0, n).into_owned()).collect();
         x.push(fin.x_n.clone());
-        let lambda_s: Vec<DVector<f64>> =
-            fin.z.iter().map(|z| z.rows(n, m).into_owned()).collect();
+        let lambda_s: Vec<DVector<f64>> = fin.z.iter().map(|z| z.rows(n, m).into_owned()).collect();
         let u: Vec<DVector<f64>> = fin
             .z
             .iter()
@@ -580,9 +583,9 @@ fn check_options(o: &C3Options) -> Result<(), C3Error> {
         )));
     }
     match o.projection {
-        Projection::Miqp { big_m } if !(big_m > 0.0 && big_m.is_finite()) => Err(
-            C3Error::Setting(format!("big_m must be > 0, got {big_m}")),
-        ),
+        Projection::Miqp { big_m } if !(big_m > 0.0 && big_m.is_finite()) => {
+            Err(C3Error::Setting(format!("big_m must be > 0, got {big_m}")))
+        }
         Projection::Qp { alpha } if !(alpha > 0.0 && alpha <= 1.0) => Err(C3Error::Setting(
             format!("qp projection alpha must be in (0, 1], got {alpha}"),
         )),

@@ -125,7 +125,10 @@ fn lemke_solves_random_p_matrix_lcps() {
         assert!(z.iter().all(|&v| v >= 0.0), "trial {trial}: z {z}");
         assert!(w.iter().all(|&v| v >= -s), "trial {trial}: w {w}");
         for i in 0..n {
-            assert!(z[i].min(w[i]).abs() <= s, "trial {trial}: pair {i} z {z} w {w}");
+            assert!(
+                z[i].min(w[i]).abs() <= s,
+                "trial {trial}: pair {i} z {z} w {w}"
+            );
         }
     }
 }
@@ -161,7 +164,10 @@ fn cartpole_simulation_starts_in_the_right_wall() {
     let lcs = Lcs::time_invariant(knot.clone(), 5, dt).unwrap();
     let x0 = cartpole_x0();
     let (x1, lambda) = lcs.simulate(&x0, &DVector::zeros(1)).unwrap();
-    assert!((lambda[0] - 5.0).abs() < 1e-12 && lambda[1] == 0.0, "{lambda}");
+    assert!(
+        (lambda[0] - 5.0).abs() < 1e-12 && lambda[1] == 0.0,
+        "{lambda}"
+    );
     let expect = &knot.A * &x0 + &knot.D * &lambda;
     assert!((x1 - expect).amax() < 1e-15);
     // The numbers of c3.md §5.1.
@@ -176,7 +182,10 @@ fn lcs_rejects_wrong_shapes() {
     let (mut knot, dt) = cartpole();
     knot.E = DMatrix::zeros(2, 3);
     let e = Lcs::time_invariant(knot, 5, dt).unwrap_err();
-    assert!(e.to_string().contains("E (knot 0) is 2×3, expected 2×4"), "{e}");
+    assert!(
+        e.to_string().contains("E (knot 0) is 2×3, expected 2×4"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -186,15 +195,39 @@ fn dare_matches_the_reference_terminal_cost() {
     let p = dare(&knot.A, &knot.B, &q, &DMatrix::identity(1, 1)).unwrap();
     // scipy solve_discrete_are values quoted in c3.md §5.1.
     let expect = [
-        [1379.7129527758, -2516.7973935171, 894.9053512648, -523.1586723640],
-        [-2516.7973935171, 15852.4561550727, -2924.1313170481, 3037.8722792292],
-        [894.9053512648, -2924.1313170481, 969.2091806446, -607.1055026753],
-        [-523.1586723640, 3037.8722792292, -607.1055026753, 596.7803756649],
+        [
+            1379.7129527758,
+            -2516.7973935171,
+            894.9053512648,
+            -523.1586723640,
+        ],
+        [
+            -2516.7973935171,
+            15852.4561550727,
+            -2924.1313170481,
+            3037.8722792292,
+        ],
+        [
+            894.9053512648,
+            -2924.1313170481,
+            969.2091806446,
+            -607.1055026753,
+        ],
+        [
+            -523.1586723640,
+            3037.8722792292,
+            -607.1055026753,
+            596.7803756649,
+        ],
     ];
     for r in 0..4 {
         for c in 0..4 {
             let e = expect[r][c];
-            assert!((p[(r, c)] - e).abs() <= 1e-6 * e.abs(), "({r},{c}) {} vs {e}", p[(r, c)]);
+            assert!(
+                (p[(r, c)] - e).abs() <= 1e-6 * e.abs(),
+                "({r},{c}) {} vs {e}",
+                p[(r, c)]
+            );
         }
     }
 }
@@ -400,7 +433,7 @@ fn one_solve_from_x0_is_consistent() {
         let x0 = cartpole_x0();
         let plan = c3.solve(&x0).unwrap().clone();
         assert!(!plan.fallback, "{projection:?}: {:?}", c3.stats().failure);
-        assert!((&plan.z[0].rows(0, 4) - &x0).amax() < 1e-10);
+        assert!((plan.z[0].rows(0, 4) - &x0).amax() < 1e-10);
         assert!((&plan.lambda[0] - DVector::from_vec(vec![5.0, 0.0])).amax() < 1e-9);
         let kn = c3.lcs.knot(0);
         for i in 0..5 {
@@ -450,7 +483,11 @@ fn admm_converges_to_a_complementary_plan() {
     }
     // λ is in N (up to ~2 here), the gap in m: 1e-3 is a 0.05 % violation of the force.
     assert!(worst < 1e-3, "complementarity violation {worst}");
-    assert!(active > 0, "the plan should use the wall after knot 0: {:?}", plan.lambda);
+    assert!(
+        active > 0,
+        "the plan should use the wall after knot 0: {:?}",
+        plan.lambda
+    );
 }
 
 #[test]
@@ -475,7 +512,10 @@ fn parallel_and_warm_start_do_not_change_the_exact_plan() {
     };
     let base = run(false, false);
     let par = run(true, false);
-    assert_eq!(base, par, "parallel projection must give bit-identical plans");
+    assert_eq!(
+        base, par,
+        "parallel projection must give bit-identical plans"
+    );
     let warm = run(true, true);
     for (a, b) in base.iter().zip(&warm) {
         for (za, zb) in a.z.iter().zip(&b.z) {
