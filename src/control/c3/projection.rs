@@ -15,10 +15,12 @@
 //!   gap_j = 0 (b_j = 0) or leaves it relaxed; each node is a strictly convex QP (the dense
 //!   Goldfarb–Idnani solver of [`crate::control::qp`]) whose optimum bounds every leaf below it.
 //!   Depth-first, branching on the pair with the largest min(λ_j, gap_j); a node is pruned when
-//!   infeasible or not better than the incumbent; the incumbent of the previous solve's mode at
-//!   the same (ADMM iteration, knot) — shifted in time — is tried first (warm start, Diss.
-//!   5.5.3). The result is the global optimum (tests compare it with enumeration of all 2^m
-//!   modes, [`project_miqp_enumerate`]).
+//!   infeasible or not better than the incumbent. Warm start (Diss. 5.5.3): the previous
+//!   solve's mode at the same (ADMM iteration, knot), shifted in time, chooses which child is
+//!   explored first, so the first incumbent follows it (trying it as a separate fixed-mode QP
+//!   first cost one more QP per projection and pruned nothing on the cartpole). The result is
+//!   the global optimum (tests compare it with enumeration of all 2^m modes,
+//!   [`project_miqp_enumerate`]).
 //! - [`Projection::C3Plus`] — the closed form of c3.md §3.2 on z = [x; λ; u; η] with η the copy
 //!   of the gap: per pair, λ = 0, η = max(η_c, 0) if √b·η_c > √a·λ_c, else λ = max(λ_c, 0),
 //!   η = 0; x, u pass through.
@@ -201,7 +203,9 @@ impl KnotProjector {
         Some((d, obj))
     }
 
-    /// Exact MIQP projection by branch-and-bound (module docs). `warm` is a mode to try first.
+    /// Exact MIQP projection by branch-and-bound (module docs). `warm` is a mode whose sides
+    /// the depth-first search explores first, so its first leaf is the warm mode's (or
+    /// better) and becomes the incumbent without an extra QP.
     pub fn project_miqp(
         &mut self,
         knot: &LcsKnot,
@@ -215,15 +219,6 @@ impl KnotProjector {
         self.setup_miqp(knot, &w, zw);
         let mut nodes = 0;
         let mut best: Option<(DVector<f64>, f64)> = None;
-        if let Some(mode) = warm.filter(|mo| mo.len() == m) {
-            let pairs: Vec<Pair> = mode
-                .iter()
-                .map(|&b| if b { Pair::LambdaZero } else { Pair::GapZero })
-                .collect();
-            self.set_node(&knot.c, big_m, &pairs);
-            nodes += 1;
-            best = self.solve_node(&w, zw);
-        }
         let scale = zw.amax().max(1.0);
         let tol = 1e-9 * scale;
         let mut stack = vec![vec![Pair::Relaxed; m]];

@@ -562,3 +562,49 @@ fn options_and_costs_are_checked() {
     let costs = cartpole_c3(Projection::C3Plus).costs.clone();
     assert!(C3::new(lcs, costs, opts).is_err());
 }
+
+#[test]
+fn shifted_warm_starts_with_active_input_bounds_give_the_cold_plans() {
+    // Tight input bounds are active at the start; each QP sub-problem's active set is carried
+    // to the next solve shifted by one knot. Warm and cold solves must give the same plans
+    // (the warm set is only a starting guess), with and without the input-change penalty.
+    for projection in [Projection::C3Plus, Projection::Qp { alpha: 0.01 }] {
+        for penalize in [false, true] {
+            let run = |warm: bool| {
+                let mut c3 = cartpole_c3_with(projection, |o| {
+                    o.warm_start = warm;
+                    o.penalize_input_change = penalize;
+                    o.u_min = Some(DVector::from_element(1, -4.0));
+                    o.u_max = Some(DVector::from_element(1, 4.0));
+                });
+                let (knot, _) = cartpole();
+                let lcs = Lcs::time_invariant(knot, 5, 0.01).unwrap();
+                let mut x = cartpole_x0();
+                let mut out = Vec::new();
+                for _ in 0..40 {
+                    let plan = c3.solve(&x).unwrap().clone();
+                    assert!(!plan.fallback, "{:?}", c3.stats().failure);
+                    let u = plan.first_input(4, 2, 1);
+                    assert!(u[0].abs() <= 4.0 + 1e-9);
+                    x = lcs.simulate(&x, &u).unwrap().0;
+                    out.push(plan);
+                }
+                out
+            };
+            let (cold, warm) = (run(false), run(true));
+            let saturated = cold
+                .iter()
+                .filter(|p| (p.u[0][0].abs() - 4.0).abs() < 1e-9)
+                .count();
+            assert!(saturated > 0, "{projection:?}: the bound is never active");
+            for (k, (a, b)) in cold.iter().zip(&warm).enumerate() {
+                for (za, zb) in a.z.iter().zip(&b.z) {
+                    assert!(
+                        (za - zb).amax() < 1e-7,
+                        "{projection:?} penalize {penalize}, solve {k}: warm {zb} vs cold {za}"
+                    );
+                }
+            }
+        }
+    }
+}
