@@ -97,6 +97,10 @@ fn print_summary(s: &LcsSummary, quiet: bool) {
             }
         );
         println!(
+            "  per solve: QP steps {:.0} µs, projections {:.0} µs (means)",
+            s.qp_step_mean_us, s.projection_mean_us
+        );
+        println!(
             "  contact steps per pair {:?}, largest λ {}; state {} -> {} (max |x| {:.4})",
             s.contact_steps,
             fmt(&s.max_lambda),

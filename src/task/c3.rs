@@ -166,6 +166,10 @@ pub struct LcsSummary {
     pub admm_iterations: usize,
     /// Mean QP relaxations per solve of the exact projection (0 for the others).
     pub projection_nodes_mean: f64,
+    /// Mean wall time per solve in the QP steps (µs).
+    pub qp_step_mean_us: f64,
+    /// Mean wall time per solve in the projections (µs).
+    pub projection_mean_us: f64,
     /// Solves that returned the fallback plan.
     pub fallbacks: u64,
     /// First fallback's reason.
@@ -269,6 +273,8 @@ pub fn simulate_lcs(cfg: &LcsTaskConfig, dir: Option<&Path>) -> Result<LcsSummar
         solve_time: SolveTimes::from(Vec::new()),
         admm_iterations: c3.options().admm_iterations,
         projection_nodes_mean: 0.0,
+        qp_step_mean_us: 0.0,
+        projection_mean_us: 0.0,
         fallbacks: 0,
         first_failure: None,
         contact_steps: vec![0; m],
@@ -283,6 +289,7 @@ pub fn simulate_lcs(cfg: &LcsTaskConfig, dir: Option<&Path>) -> Result<LcsSummar
     };
     let mut times = Vec::with_capacity(cfg.steps as usize);
     let mut nodes = 0usize;
+    let (mut qp_time, mut proj_time) = (0.0, 0.0);
     let mut inside = 0u32;
     let start = std::time::Instant::now();
     let mut log_error = None;
@@ -301,6 +308,8 @@ pub fn simulate_lcs(cfg: &LcsTaskConfig, dir: Option<&Path>) -> Result<LcsSummar
         let st = c3.stats();
         times.push(st.total_time);
         nodes += st.projection_nodes;
+        qp_time += st.qp_time;
+        proj_time += st.projection_time;
         s.solves += 1;
         if fallback {
             s.fallbacks += 1;
@@ -362,6 +371,8 @@ pub fn simulate_lcs(cfg: &LcsTaskConfig, dir: Option<&Path>) -> Result<LcsSummar
     s.duration = s.steps as f64 * lcs.dt();
     s.solve_time = SolveTimes::from(times);
     s.projection_nodes_mean = nodes as f64 / s.solves.max(1) as f64;
+    s.qp_step_mean_us = qp_time / s.solves.max(1) as f64 * 1e6;
+    s.projection_mean_us = proj_time / s.solves.max(1) as f64 * 1e6;
     s.final_state = x.iter().copied().collect();
     s.final_max_abs = x.amax();
     if cfg.success.is_some() {
