@@ -4,8 +4,8 @@
 //!
 //! - [`lcs`]: the LCS x_{k+1} = A x + B u + D λ + d, 0 ≤ λ ⊥ E x + F λ + H u + c ≥ 0
 //!   (c3.md §1.1, Diss. eq. 5.6–5.9), its Lemke simulation and `scale_lcs` (§1.9).
-//! - [`lemke`]: Lemke's method for the LCPs of the simulation and of the pinned λ₀ (§2.2).
-//! - [`qp_step`](self) (private): the ADMM's QP step with the G-weighted consensus term
+//! - [`lemke`](mod@lemke): Lemke's method for the LCPs of the simulation and of the pinned λ₀ (§2.2).
+//! - `qp_step` (private): the ADMM's QP step with the G-weighted consensus term
 //!   (c3.md §2.2), on the dense Goldfarb–Idnani solver of [`crate::control::qp`].
 //! - [`projection`]: the per-knot projections (c3.md §2.3, §3): the exact big-M MIQP by
 //!   branch-and-bound over QP relaxations (the reference; no Gurobi), the C3+ closed form
@@ -13,7 +13,7 @@
 //! - [`solver`]: the ADMM (c3.md §2.4–2.7: dual update, ρ scaling of G, early termination
 //!   after the QP step or after the projection), warm starts per sub-problem shifted in time
 //!   (Diss. 5.5.3, c3.md §2.6), and the plan.
-//! - [`dare`]: the DARE for the cartpole's terminal cost (c3.md §5.1).
+//! - [`dare`](mod@dare): the DARE for the cartpole's terminal cost (c3.md §5.1).
 //!
 //! Where the dissertation and the reference differ (c3.md §8) this module follows the
 //! reference and makes the choice a switch: `end_on_qp_step` (Diss. 5.5.1 says the QP step;
