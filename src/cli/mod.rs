@@ -8,6 +8,7 @@ mod endpoint;
 mod inspect;
 mod run;
 mod sweep;
+mod run_lcs;
 mod validate;
 
 /// Model-based control of dynamic robots through contact.
