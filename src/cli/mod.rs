@@ -7,8 +7,8 @@ mod convert;
 mod endpoint;
 mod inspect;
 mod run;
-mod sweep;
 mod run_lcs;
+mod sweep;
 mod validate;
 
 /// Model-based control of dynamic robots through contact.

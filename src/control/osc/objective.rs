@@ -123,7 +123,7 @@ impl Objective {
                 for r in relative_to {
                     y -= r.position(data) * share;
                     r.jacobian(model, data, scratch, 0);
-                    out.j -= &scratch.rows(0, 3) * share;
+                    out.j -= scratch.rows(0, 3) * share;
                     jdv -= r.jdot_v(data) * share;
                 }
                 for k in 0..3 {
