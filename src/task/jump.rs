@@ -32,7 +32,7 @@ use crate::control::osc::impact_invariant::{
     Activation, Blend, Capacity, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings,
     ImpactTiming,
 };
-use crate::control::osc::objective::{Evaluated, Objective, ObjectiveKind, Reference};
+use crate::control::osc::objective::{Evaluated, Objective, Reference};
 use crate::control::osc::qp::OscQpSolver;
 use crate::control::osc::{Osc, TickInput};
 use crate::model::constraints::BodyPoint;
@@ -56,7 +56,8 @@ pub struct JumpController {
     ref_q: DVector<f64>,
     ref_v: DVector<f64>,
     ref_vdot: DVector<f64>,
-    ref_eval: Evaluated,
+    /// Evaluation workspace per objective, at the reference state.
+    ref_evals: Vec<Evaluated>,
     ref_scratch: DMatrix<f64>,
     /// Every objective's reference at the current tick (also for inactive ones).
     refs: Vec<Reference>,
@@ -212,19 +213,13 @@ pub fn build(
     let pelvis = toe("pelvis")?;
     let refs = objectives
         .iter()
-        .map(|o| {
-            let n = if matches!(o.kind, ObjectiveKind::Rotational { .. }) {
-                4
-            } else {
-                o.dim()
-            };
-            Reference {
-                y: DVector::zeros(n),
-                ydot: DVector::zeros(o.dim()),
-                yddot: DVector::zeros(o.dim()),
-            }
+        .map(|o| Reference {
+            y: DVector::zeros(o.output_len()),
+            ydot: DVector::zeros(o.dim()),
+            yddot: DVector::zeros(o.dim()),
         })
         .collect();
+
     let nobj = objectives.len();
     let nc = contacts.len();
     let sample = StateSample::new(&traj_map);
@@ -233,13 +228,7 @@ pub fn build(
         ref_q: DVector::zeros(m.nq),
         ref_v: DVector::zeros(nv),
         ref_vdot: DVector::zeros(nv),
-        ref_eval: Evaluated {
-            dim: 3,
-            j: DMatrix::zeros(3, nv),
-            jdot_v: DVector::zeros(3),
-            err: DVector::zeros(3),
-            ydot: DVector::zeros(3),
-        },
+        ref_evals: objectives.iter().map(|o| o.workspace(nv)).collect(),
         ref_scratch: DMatrix::zeros(6, nv),
         refs,
         q: DVector::zeros(m.nq),
@@ -354,7 +343,7 @@ impl JumpController {
                 &self.ref_q,
                 &self.ref_v,
                 &self.ref_vdot,
-                &mut self.ref_eval,
+                &mut self.ref_evals[k],
                 &mut self.ref_scratch,
                 &mut self.refs[k],
             );

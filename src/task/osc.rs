@@ -10,9 +10,9 @@ use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
 use crate::control::osc::{Osc, OscActuator, OscSettings, OscStatus, TickInput};
 use crate::model::constraints::{BodyPoint, Distance};
-use crate::model::{jacobian, Model};
+use crate::model::Model;
 use crate::plant::Observation;
-use nalgebra::{DVector, Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{DVector, Vector3};
 
 /// The OSC controller of a task.
 #[derive(Debug)]
@@ -311,37 +311,15 @@ impl OscController {
 
     /// Freezes every objective's reference at its output in the current state ("hold").
     fn hold_references(&mut self) {
-        let d = self.osc.data();
-        let m = &self.osc.model;
+        let (m, d) = (&self.osc.model, self.osc.data());
+        let mut scratch = nalgebra::DMatrix::zeros(3, m.nv);
         for (k, o) in self.osc.objectives.iter().enumerate() {
-            let dim = o.dim();
-            let y = match &o.kind {
-                ObjectiveKind::Translational { point, relative_to } => {
-                    let mut p = point.position(d);
-                    let share = 1.0 / relative_to.len().max(1) as f64;
-                    for r in relative_to {
-                        p -= r.position(d) * share;
-                    }
-                    DVector::from_column_slice(p.as_slice())
-                }
-                ObjectiveKind::Rotational { body, r_bf } => {
-                    let r: Matrix3<f64> = jacobian::body_rotation(d, *body) * r_bf;
-                    let uq = UnitQuaternion::from_rotation_matrix(
-                        &nalgebra::Rotation3::from_matrix_unchecked(r),
-                    );
-                    DVector::from_vec(vec![uq.w, uq.i, uq.j, uq.k])
-                }
-                ObjectiveKind::Joint { coords } => {
-                    DVector::from_iterator(coords.len(), coords.iter().map(|&(iq, _)| self.q[iq]))
-                }
-                ObjectiveKind::Com => {
-                    DVector::from_column_slice(crate::model::com::com(m, d).as_slice())
-                }
-            };
+            let mut ev = o.workspace(m.nv);
+            o.kinematics(m, d, &self.q, &self.v, &mut ev, &mut scratch);
             self.input.references[k] = Some(Reference {
-                y,
-                ydot: DVector::zeros(dim),
-                yddot: DVector::zeros(dim),
+                y: ev.y,
+                ydot: DVector::zeros(o.dim()),
+                yddot: DVector::zeros(o.dim()),
             });
         }
     }

@@ -113,16 +113,7 @@ impl Osc {
         actuators: Vec<OscActuator>,
     ) -> Self {
         let nv = model.nv;
-        let evals = objectives
-            .iter()
-            .map(|o| Evaluated {
-                dim: o.dim(),
-                j: DMatrix::zeros(o.dim(), nv),
-                jdot_v: DVector::zeros(o.dim()),
-                err: DVector::zeros(o.dim()),
-                ydot: DVector::zeros(o.dim()),
-            })
-            .collect();
+        let evals = objectives.iter().map(|o| o.workspace(nv)).collect();
         // Planar robots: a contact whose lateral (y) Jacobian row is identically zero at the
         // neutral configuration has no lateral force.
         let mut data = Data::new(&model);

@@ -76,6 +76,8 @@ pub struct Evaluated {
     pub j: DMatrix<f64>,
     /// Bias `J̇_y v` (dim).
     pub jdot_v: DVector<f64>,
+    /// The output `y` itself (the unit quaternion `[w, x, y, z]` for rotations).
+    pub y: DVector<f64>,
     /// Output position error `y_des - y` (world or joint coordinates; rotation vector for
     /// rotations).
     pub err: DVector<f64>,
@@ -92,28 +94,42 @@ impl Objective {
         }
     }
 
-    /// Evaluates `J_y`, `J̇_y v`, the position error and `ẏ` at the state of `data`
-    /// (velocity kinematics must be current) against `reference`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn evaluate(
+    /// Size of the output `y`: 4 (a unit quaternion) for rotations, else [`Self::dim`].
+    pub fn output_len(&self) -> usize {
+        match &self.kind {
+            ObjectiveKind::Rotational { .. } => 4,
+            _ => self.dim(),
+        }
+    }
+
+    /// An evaluation workspace sized for this objective in a model with `nv` velocities.
+    pub fn workspace(&self, nv: usize) -> Evaluated {
+        let dim = self.dim();
+        Evaluated {
+            dim,
+            j: DMatrix::zeros(dim, nv),
+            jdot_v: DVector::zeros(dim),
+            y: DVector::zeros(self.output_len()),
+            err: DVector::zeros(dim),
+            ydot: DVector::zeros(dim),
+        }
+    }
+
+    /// The output `y`, `J_y`, `J̇_y v` and `ẏ` at the state of `data` (velocity kinematics must
+    /// be current); `out.err` is left alone.
+    pub fn kinematics(
         &self,
         model: &Model,
         data: &Data,
         q: &DVector<f64>,
         v: &DVector<f64>,
-        reference: &Reference,
         out: &mut Evaluated,
         scratch: &mut DMatrix<f64>,
     ) {
         let nv = model.nv;
-        let dim = self.dim();
-        if out.j.nrows() != dim || out.j.ncols() != nv {
-            out.j = DMatrix::zeros(dim, nv);
-            out.jdot_v = DVector::zeros(dim);
-            out.err = DVector::zeros(dim);
-            out.ydot = DVector::zeros(dim);
+        if out.j.nrows() != self.dim() || out.j.ncols() != nv || out.y.len() != self.output_len() {
+            *out = self.workspace(nv);
         }
-        out.dim = dim;
         match &self.kind {
             ObjectiveKind::Translational { point, relative_to } => {
                 let mut y = point.position(data);
@@ -126,33 +142,23 @@ impl Objective {
                     out.j -= scratch.rows(0, 3) * share;
                     jdv -= r.jdot_v(data) * share;
                 }
-                for k in 0..3 {
-                    out.err[k] = reference.y[k] - y[k];
-                    out.jdot_v[k] = jdv[k];
-                }
+                out.y.copy_from_slice(y.as_slice());
+                out.jdot_v.copy_from_slice(jdv.as_slice());
             }
             ObjectiveKind::Rotational { body, r_bf } => {
                 let r_wf = jacobian::body_rotation(data, *body) * r_bf;
                 jacobian::rotational(model, data, *body, &mut out.j, 0);
                 let jdv = jacobian::angular_jdot_v(data, *body);
-                let qd = &reference.y;
-                let des = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                    qd[0], qd[1], qd[2], qd[3],
-                ));
-                let cur =
+                let uq =
                     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_wf));
-                // World-frame rotation vector of R_des Rᵀ (shortest way).
-                let e = (des * cur.inverse()).scaled_axis();
-                for k in 0..3 {
-                    out.err[k] = e[k];
-                    out.jdot_v[k] = jdv[k];
-                }
+                out.y.copy_from_slice(&[uq.w, uq.i, uq.j, uq.k]);
+                out.jdot_v.copy_from_slice(jdv.as_slice());
             }
             ObjectiveKind::Joint { coords } => {
                 out.j.fill(0.0);
                 for (k, &(iq, iv)) in coords.iter().enumerate() {
                     out.j[(k, iv)] = 1.0;
-                    out.err[k] = reference.y[k] - q[iq];
+                    out.y[k] = q[iq];
                     out.jdot_v[k] = 0.0;
                 }
             }
@@ -179,13 +185,42 @@ impl Objective {
                     c /= total;
                     jdv /= total;
                 }
-                for k in 0..3 {
-                    out.err[k] = reference.y[k] - c[k];
-                    out.jdot_v[k] = jdv[k];
-                }
+                out.y.copy_from_slice(c.as_slice());
+                out.jdot_v.copy_from_slice(jdv.as_slice());
             }
         }
         out.ydot.gemv(1.0, &out.j, v, 0.0);
+    }
+
+    /// Evaluates `J_y`, `J̇_y v`, the position error and `ẏ` at the state of `data`
+    /// (velocity kinematics must be current) against `reference`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn evaluate(
+        &self,
+        model: &Model,
+        data: &Data,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        reference: &Reference,
+        out: &mut Evaluated,
+        scratch: &mut DMatrix<f64>,
+    ) {
+        self.kinematics(model, data, q, v, out, scratch);
+        if let ObjectiveKind::Rotational { .. } = self.kind {
+            let (qd, y) = (&reference.y, &out.y);
+            let des = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                qd[0], qd[1], qd[2], qd[3],
+            ));
+            let cur =
+                UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(y[0], y[1], y[2], y[3]));
+            // World-frame rotation vector of R_des Rᵀ (shortest way).
+            let e = (des * cur.inverse()).scaled_axis();
+            out.err.copy_from_slice(e.as_slice());
+        } else {
+            for k in 0..out.dim {
+                out.err[k] = reference.y[k] - out.y[k];
+            }
+        }
     }
 
     /// The objective's own trajectory at a state of a reference motion: `y(q)`, `ẏ = J_y v`,
@@ -204,33 +239,11 @@ impl Objective {
         scratch: &mut DMatrix<f64>,
         out: &mut Reference,
     ) {
-        let dim = self.dim();
-        // Evaluated against a zero reference (identity for rotations): err = -y.
-        let mut zero = Reference {
-            y: DVector::zeros(if matches!(self.kind, ObjectiveKind::Rotational { .. }) {
-                4
-            } else {
-                dim
-            }),
-            ydot: DVector::zeros(dim),
-            yddot: DVector::zeros(dim),
-        };
-        if let ObjectiveKind::Rotational { .. } = self.kind {
-            zero.y[0] = 1.0;
-        }
-        self.evaluate(model, data, q, v, &zero, ev, scratch);
+        self.kinematics(model, data, q, v, ev, scratch);
+        out.y.copy_from(&ev.y);
         out.ydot.copy_from(&ev.ydot);
         out.yddot.gemv(1.0, &ev.j, vdot, 0.0);
         out.yddot += &ev.jdot_v;
-        match &self.kind {
-            ObjectiveKind::Rotational { body, r_bf } => {
-                let r_wf = jacobian::body_rotation(data, *body) * r_bf;
-                let uq =
-                    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r_wf));
-                out.y.copy_from_slice(&[uq.w, uq.i, uq.j, uq.k]);
-            }
-            _ => out.y.copy_from(&(-&ev.err)),
-        }
     }
 
     /// Commanded output acceleration of Diss. (3.17) from an evaluation: `ÿ_des + K_p e +
