@@ -173,3 +173,67 @@ fn the_jump_lands_and_the_projection_lowers_the_knee_spike() {
         "knee peak with projection {with} vs without {without}"
     );
 }
+
+/// The feasibility check of the reference against the plant's torque-speed curve (Diss. 3.4.3):
+/// the box jump's DIRCON push-off asks the knees for 90 N m at 8.3 rad/s (t = 0.171 s), where
+/// the curve leaves 8 N m; without the curve (v_max removed) nothing is reported, and every
+/// reported knot really is above the curve.
+#[test]
+fn reference_torque_speed_violations_are_found() {
+    let t = load_task(root().join("tasks/box_jump.toml"), &[]).expect("task loads");
+    let traj = ctl::reference::trajectory::Trajectory::load(
+        &root().join("tasks/trajectories/cassie_box_jump.json"),
+    )
+    .unwrap();
+    let v = jump::torque_speed_violations(&traj, &t.robot);
+    let knee = v
+        .iter()
+        .find(|x| x.actuator == "knee_left_motor" && (x.t - 0.171).abs() < 1e-3)
+        .expect("the knee's push-off knot is infeasible");
+    assert!(
+        (knee.torque - 90.0).abs() < 1.0 && knee.limit < 10.0,
+        "{knee:?}"
+    );
+    for x in &v {
+        assert!(x.torque.abs() > x.limit + 1.0, "{x:?}");
+    }
+    let mut ideal = t.robot.clone();
+    for a in &mut ideal.actuators {
+        a.v_max = None;
+    }
+    assert!(jump::torque_speed_violations(&traj, &ideal).is_empty());
+}
+
+/// With the controller's own model as the plant (rigid springs, no torque-speed curve; the
+/// 6 ms delay kept) the box jump lands on the box and stays up: the controller reproduces the
+/// DIRCON jump, and what makes `tasks/box_jump.toml` fail is the plant (the trajectory asks
+/// for torque the motor curve does not give, and the leaf springs), not the OSC.
+#[test]
+fn the_box_jump_succeeds_on_the_controller_model() {
+    let rigid = root().join("robots/cassie_fixed_springs.toml");
+    let rigid = rigid.to_str().unwrap();
+    let mut t = load_task(
+        root().join("tasks/box_jump.toml"),
+        &set(&[("robot", rigid), ("duration", "1.6")]),
+    )
+    .unwrap();
+    for a in &mut t.robot.actuators {
+        a.v_max = None;
+    }
+    let s = simulate(
+        &t,
+        &RunOptions {
+            dry: true,
+            ..Default::default()
+        },
+        &mut (),
+    )
+    .unwrap()
+    .0;
+    let ok = s.success.as_ref().unwrap();
+    assert!(ok.ok, "{:?}", ok.reasons);
+    let f = s.flight.unwrap();
+    assert!(f.touchdown.is_some(), "{f:?}");
+    let c = s.controller.as_ref().unwrap();
+    assert!(c["landing_feet_error_xy"].as_f64().unwrap() < 0.05, "{c}");
+}

@@ -84,6 +84,11 @@ impl Mode {
         self.q.times()
     }
 
+    /// The inputs' first-order hold (rows in [`Trajectory::input_names`] order), if stored.
+    pub fn inputs(&self) -> Option<&FirstOrderHold> {
+        self.inputs.as_ref()
+    }
+
     /// Names of the force channels (empty without forces).
     pub fn force_names(&self) -> &[String] {
         &self.force_names

@@ -27,6 +27,7 @@ use super::controller::Controller;
 use super::osc::time_stats;
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::LoadedTask;
+use crate::config::RobotConfig;
 use crate::control::fsm::{Fsm, FsmSpec};
 use crate::control::osc::impact_invariant::{
     Activation, Blend, Capacity, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings,
@@ -39,6 +40,7 @@ use crate::model::constraints::BodyPoint;
 use crate::model::{kinematics, Data, Model};
 use crate::plant::Observation;
 use crate::reference::trajectory::{StateMap, StateSample, Trajectory};
+use crate::sim::actuator::Motor;
 use nalgebra::{DMatrix, DVector, Vector3};
 
 /// Half-width of the window around the landing switch in which the knee torque peak is taken
@@ -96,6 +98,8 @@ pub struct JumpController {
     pelvis_error: Vector3<f64>,
     ref_feet_final: Vector3<f64>,
     ref_pelvis_final: Vector3<f64>,
+    /// Knots where the reference's input exceeds the plant's torque-speed curve.
+    infeasible: Vec<TorqueSpeedViolation>,
     failures: u64,
     tick_times: Vec<f64>,
     qp: OscQpSolver,
@@ -223,6 +227,7 @@ pub fn build(
     let nobj = objectives.len();
     let nc = contacts.len();
     let sample = StateSample::new(&traj_map);
+    let infeasible = torque_speed_violations(&traj, &task.robot);
     let mut c = JumpController {
         ref_data: Data::new(&m),
         ref_q: DVector::zeros(m.nq),
@@ -274,6 +279,7 @@ pub fn build(
         ref_feet_final: Vector3::zeros(),
         ref_pelvis_final: Vector3::zeros(),
         failures: 0,
+        infeasible,
         tick_times: Vec::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
     };
@@ -489,11 +495,76 @@ impl Controller for JumpController {
             "landing_feet_error": f(&self.feet_error),
             "landing_feet_error_xy": (self.feet_error.x.powi(2) + self.feet_error.y.powi(2)).sqrt(),
             "final_pelvis_error": f(&self.pelvis_error),
+            "reference_torque_speed_violations": self.infeasible.len(),
+            "reference_worst_torque_speed_violation": self.infeasible.iter().max_by(|a, b| (a.torque.abs() - a.limit).total_cmp(&(b.torque.abs() - b.limit))),
             "qp_failures": self.failures,
             "qp_fallbacks_to_clarabel": self.qp.fallbacks,
             "osc_tick": time_stats(&self.tick_times),
         }))
     }
+}
+
+/// A knot of the reference where its input asks a motor for more torque than the plant's
+/// torque-speed curve (Diss. 3.4.3) gives at the reference's own joint velocity: the
+/// trajectory (optimised without that curve) cannot be reproduced there, whatever the
+/// controller does.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct TorqueSpeedViolation {
+    /// Knot time (s).
+    pub t: f64,
+    /// Actuator (robot TOML name).
+    pub actuator: String,
+    /// The reference's joint torque (N m).
+    pub torque: f64,
+    /// The curve's joint-side limit at `joint_velocity` (N m).
+    pub limit: f64,
+    /// The reference's joint velocity (rad/s).
+    pub joint_velocity: f64,
+}
+
+/// Every input knot of `traj` that exceeds `robot`'s torque-speed curves by more than 1 N m
+/// (actuators without `v_max` or missing from the trajectory are skipped).
+pub fn torque_speed_violations(
+    traj: &Trajectory,
+    robot: &RobotConfig,
+) -> Vec<TorqueSpeedViolation> {
+    let mut out = Vec::new();
+    for a in &robot.actuators {
+        if a.v_max.is_none() {
+            continue;
+        }
+        let Some(row) = traj.input_names().iter().position(|n| *n == a.name) else {
+            continue;
+        };
+        let Ok(vel) = traj.coordinate(&format!("{}dot", a.joint)) else {
+            continue;
+        };
+        let motor = Motor {
+            gear_ratio: a.gear_ratio,
+            u_max: a.u_max,
+            v_max: a.v_max,
+        };
+        for (mi, mode) in traj.modes().iter().enumerate() {
+            let Some(inputs) = mode.inputs() else {
+                continue;
+            };
+            for (k, &t) in inputs.times().iter().enumerate() {
+                let u = inputs.knot_value(row, k);
+                let qd = traj.eval_in_mode(mi, vel, t).y;
+                let limit = motor.torque_limit(qd);
+                if u.abs() > limit + 1.0 {
+                    out.push(TorqueSpeedViolation {
+                        t,
+                        actuator: a.name.clone(),
+                        torque: u,
+                        limit,
+                        joint_velocity: qd,
+                    });
+                }
+            }
+        }
+    }
+    out
 }
 
 /// The trajectory's initial state in the plant's coordinates: every plant coordinate the
