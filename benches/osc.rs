@@ -78,6 +78,7 @@ fn panda(c: &mut Criterion) {
             v_idx: m.joint_v_index(&a.joint).expect("joint"),
             u_min: -a.u_max,
             u_max: a.u_max,
+            motor: None,
         })
         .collect();
     let settings = OscSettings {
@@ -86,6 +87,7 @@ fn panda(c: &mut Criterion) {
         w_lambda: 1e-5,
         mu: 0.6,
         w_soft_constraint: None,
+        torque_speed_bounds: false,
     };
     let mut q = m.neutral();
     for (name, x) in robot.pose("home").unwrap_or_default() {

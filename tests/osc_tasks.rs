@@ -138,3 +138,58 @@ fn inspect_osc_qp_writes_the_tick_qp_and_both_solvers_agree_on_it() {
     );
     assert!(qp.max_violation(&ours.x, 1e20) < 1e-8);
 }
+
+/// `torque_speed_bounds = true` narrows the OSC's input bounds (3.25) to the motor's
+/// torque-speed curve (Diss. 3.4.3) at the measured joint velocity: a knee moving at 6 rad/s
+/// (motor at 96 of 136 rad/s no-load) may use 2 * 195.2 * (1 - 96 / 136.136) = 114.9 N m, and
+/// without the option the full 195.2 N m.
+#[test]
+fn torque_speed_bounds_narrow_the_input_bounds_at_speed() {
+    let bound = |on: &str| {
+        let task = ctl::config::load_task(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/cassie_stand.toml"),
+            &[(
+                "controller.osc.torque_speed_bounds".to_string(),
+                on.to_string(),
+            )],
+        )
+        .unwrap();
+        let m = ctl::task::build_sim_model(&task).unwrap();
+        let (q0, mut v0) = ctl::task::initial_state(&task, &m).unwrap();
+        v0[m.joint_v_index("knee_left").unwrap()] = 6.0;
+        let world = ctl::task::build_world(&task, m).unwrap();
+        let acts: Vec<String> = task
+            .robot
+            .actuators
+            .iter()
+            .map(|a| a.name.clone())
+            .collect();
+        let mut c = ctl::task::osc::build(&task, &world.model.q_names, &world.model.v_names, &acts)
+            .unwrap();
+        let sim = ctl::sim::Simulator::new(world, q0, v0).unwrap();
+        use ctl::plant::Plant;
+        use ctl::task::controller::Controller;
+        c.tick(&sim.observe());
+        let qp = &c.osc().qp;
+        let nu = c.osc().actuators.len();
+        let knee = task
+            .controller_model()
+            .actuators
+            .iter()
+            .position(|a| a.name == "knee_left_motor")
+            .unwrap();
+        let row = qp.u_in.len() - nu + knee;
+        (qp.l_in[row], qp.u_in[row])
+    };
+    let (lo, hi) = bound("true");
+    let lim = 2.0 * 195.2 * (1.0 - 16.0 * 6.0 / 136.136);
+    assert!(
+        (hi - lim).abs() < 1e-9 && (lo + lim).abs() < 1e-9,
+        "{lo} {hi} vs {lim}"
+    );
+    let (lo, hi) = bound("false");
+    assert!(
+        (hi - 195.2).abs() < 1e-9 && (lo + 195.2).abs() < 1e-9,
+        "{lo} {hi}"
+    );
+}

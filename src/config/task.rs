@@ -400,6 +400,10 @@ pub struct OscControllerConfig {
     /// Override of the gains file's `W_λ` (contact-force regularisation), >= 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub w_lambda: Option<f64>,
+    /// Bound the OSC's torques by the controller robot's torque-speed curves at the measured
+    /// joint velocities (Diss. 3.4.3); off by default, as in the dissertation's controllers.
+    #[serde(default)]
+    pub torque_speed_bounds: bool,
     /// Override of the gains file's soft no-slip weight, >= 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub w_soft_constraint: Option<f64>,

@@ -29,6 +29,7 @@ pub mod integrate;
 pub mod jacobian;
 pub mod joint;
 pub mod kinematics;
+pub mod motor;
 pub mod rnea;
 pub mod samples;
 pub mod spatial;

@@ -278,6 +278,11 @@ pub(crate) fn osc_actuators(
             v_idx,
             u_min: a.torque_min(),
             u_max: a.u_max,
+            motor: Some(crate::model::motor::Motor {
+                gear_ratio: a.gear_ratio,
+                u_max: a.u_max,
+                v_max: a.v_max,
+            }),
         });
     }
     let to_plant = plant_actuators
@@ -300,6 +305,7 @@ pub(crate) fn osc_settings(
         w_lambda: cfg.w_lambda.or(g.w_lambda).unwrap_or(1e-1),
         mu: g.mu,
         w_soft_constraint: cfg.w_soft_constraint.or(g.w_soft_constraint),
+        torque_speed_bounds: cfg.torque_speed_bounds,
     }
 }
 

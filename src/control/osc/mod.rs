@@ -14,6 +14,7 @@ pub mod objective;
 pub mod qp;
 
 use crate::model::constraints::{BodyPoint, Distance};
+use crate::model::motor::Motor;
 use crate::model::{self, Data, Model};
 use nalgebra::{DMatrix, DVector};
 use objective::{Evaluated, Objective, Reference};
@@ -32,6 +33,9 @@ pub struct OscSettings {
     pub mu: f64,
     /// Weight of the no-slip slack; `None` makes (3.21) a hard equality.
     pub w_soft_constraint: Option<f64>,
+    /// Bound each input by its motor's torque-speed curve at the measured joint velocity
+    /// (Diss. 3.4.3; off in the dissertation's controllers, which avoid those regimes instead).
+    pub torque_speed_bounds: bool,
 }
 
 /// An actuator as the OSC sees it: the driven velocity coordinate and its torque bounds.
@@ -43,6 +47,8 @@ pub struct OscActuator {
     pub u_min: f64,
     /// Upper torque bound (N m).
     pub u_max: f64,
+    /// The motor, for the torque-speed bounds ([`OscSettings::torque_speed_bounds`]).
+    pub motor: Option<Motor>,
 }
 
 /// What the pipeline gives the OSC each tick besides the state.
@@ -336,11 +342,18 @@ impl Osc {
                 col += 3;
             }
         }
-        // Input bounds (3.25).
+        // Input bounds (3.25), optionally narrowed by the torque-speed curve at the measured
+        // joint velocity (Diss. 3.4.3).
         for (k, a) in self.actuators.iter().enumerate() {
             qp.a_in[(irow + k, iu + k)] = 1.0;
-            qp.l_in[irow + k] = a.u_min;
-            qp.u_in[irow + k] = a.u_max;
+            let (mut lo, mut hi) = (a.u_min, a.u_max);
+            if let (true, Some(m)) = (self.settings.torque_speed_bounds, a.motor) {
+                let lim = m.torque_limit(v[a.v_idx]);
+                lo = lo.max(-lim).min(0.0);
+                hi = hi.min(lim).max(0.0);
+            }
+            qp.l_in[irow + k] = lo;
+            qp.u_in[irow + k] = hi;
         }
     }
 
