@@ -212,14 +212,15 @@ fn reference_torque_speed_violations_are_found() {
 fn the_box_jump_succeeds_on_the_controller_model() {
     let rigid = root().join("robots/cassie_fixed_springs.toml");
     let rigid = rigid.to_str().unwrap();
-    let mut t = load_task(
+    let t = load_task(
         root().join("tasks/box_jump.toml"),
-        &set(&[("robot", rigid), ("duration", "1.6")]),
+        &set(&[
+            ("robot", rigid),
+            ("sim.torque_speed", "false"),
+            ("duration", "1.6"),
+        ]),
     )
     .unwrap();
-    for a in &mut t.robot.actuators {
-        a.v_max = None;
-    }
     let s = simulate(
         &t,
         &RunOptions {
@@ -236,4 +237,8 @@ fn the_box_jump_succeeds_on_the_controller_model() {
     assert!(f.touchdown.is_some(), "{f:?}");
     let c = s.controller.as_ref().unwrap();
     assert!(c["landing_feet_error_xy"].as_f64().unwrap() < 0.05, "{c}");
+    assert_eq!(
+        c["reference_torque_speed_violations"], 0,
+        "the curve is off"
+    );
 }

@@ -217,7 +217,10 @@ fn print_summary(s: &Summary, quiet: bool) {
                     err * 1e3
                 );
             }
-            if let Some(w) = c.get("reference_worst_torque_speed_violation") {
+            if let Some(w) = c
+                .get("reference_worst_torque_speed_violation")
+                .filter(|w| !w.is_null())
+            {
                 let f = |k: &str| w.get(k).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
                 println!(
                     "  reference: {} input knot(s) exceed the motors' torque-speed curve; worst {} asks {:.0} N m at {:.1} rad/s (t = {:.3} s) where the curve gives {:.0} N m",

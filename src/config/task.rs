@@ -72,6 +72,10 @@ pub struct SimSettings {
     /// Random seed.
     #[serde(default)]
     pub seed: u64,
+    /// Apply the actuators' torque-speed curves (Diss. 3.4.3; default true). `false` keeps only
+    /// the constant torque limits, e.g. to separate the curve's effect in a study.
+    #[serde(default = "yes")]
+    pub torque_speed: bool,
 }
 
 fn default_dt() -> f64 {
@@ -83,6 +87,7 @@ impl Default for SimSettings {
         Self {
             dt: default_dt(),
             seed: 0,
+            torque_speed: true,
         }
     }
 }

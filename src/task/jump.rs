@@ -227,7 +227,11 @@ pub fn build(
     let nobj = objectives.len();
     let nc = contacts.len();
     let sample = StateSample::new(&traj_map);
-    let infeasible = torque_speed_violations(&traj, &task.robot);
+    let infeasible = if task.task.sim.torque_speed {
+        torque_speed_violations(&traj, &task.robot)
+    } else {
+        Vec::new()
+    };
     let mut c = JumpController {
         ref_data: Data::new(&m),
         ref_q: DVector::zeros(m.nq),

@@ -240,7 +240,7 @@ pub fn build_world(task: &LoadedTask, m: Model) -> Result<World, TaskError> {
             motor: Motor {
                 gear_ratio: a.gear_ratio,
                 u_max: a.u_max,
-                v_max: a.v_max,
+                v_max: a.v_max.filter(|_| t.sim.torque_speed),
             },
         });
     }
