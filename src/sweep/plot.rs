@@ -57,7 +57,7 @@ pub fn grid(def: &Definition, h: &HeatmapConfig, recs: &[RunRecord]) -> Option<G
         .iter()
         .find(|m| metric == format!("{m}_normalized"))
     {
-        Some(m) => (m.as_str(), super::results::normalizer(recs, m)),
+        Some(m) => (m.as_str(), super::results::normalizer(def, recs, m)),
         None => (metric, None),
     };
     // (runs, failures, sum, count) per cell.

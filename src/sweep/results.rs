@@ -2,8 +2,9 @@
 //! summary) and `results.csv`, rebuilt from them: one row per run in run order with columns
 //! `run, cell, <parameters...>, trial, seed, success, <metrics...>, <metric>_normalized...,
 //! wall_time_s` (wall time last, the only column that differs between identical runs).
-//! A `<metric>_normalized` column divides by the largest magnitude of the metric over all runs
-//! of the table (Diss. Fig. 4.10 normalises J_u so that the largest is 1).
+//! A `<metric>_normalized` column divides by the largest magnitude of the metric over the
+//! successful runs of the table (Diss. Fig. 4.10 normalises J_u so that the largest is 1 and
+//! leaves failures out, whose costs saturate the metric); over all runs if none succeeded.
 
 use super::{Definition, RunSpec};
 use crate::config::lookup;
@@ -83,12 +84,19 @@ pub fn number(rec: &RunRecord, metric: &str) -> Option<f64> {
         .filter(|x| x.is_finite())
 }
 
-/// Largest magnitude of `metric` over `recs`, if any is non-zero.
-pub fn normalizer(recs: &[RunRecord], metric: &str) -> Option<f64> {
-    let m = recs
-        .iter()
-        .filter_map(|r| number(r, metric))
-        .fold(0.0f64, |a, x| a.max(x.abs()));
+/// Largest magnitude of `metric` over the successful runs of `recs` (over all runs if none
+/// succeeded), if any is non-zero.
+pub fn normalizer(def: &Definition, recs: &[RunRecord], metric: &str) -> Option<f64> {
+    let largest = |ok_only: bool| {
+        recs.iter()
+            .filter(|r| !ok_only || success(def, r))
+            .filter_map(|r| number(r, metric))
+            .fold(0.0f64, |a, x| a.max(x.abs()))
+    };
+    let m = match largest(true) {
+        m if m > 0.0 => m,
+        _ => largest(false),
+    };
     (m > 0.0).then_some(m)
 }
 
@@ -135,7 +143,11 @@ pub fn csv(def: &Definition, recs: &[RunRecord]) -> String {
     header.extend(t.metrics.iter().cloned());
     header.extend(t.normalize.iter().map(|m| format!("{m}_normalized")));
     header.push("wall_time_s".into());
-    let norms: Vec<Option<f64>> = t.normalize.iter().map(|m| normalizer(recs, m)).collect();
+    let norms: Vec<Option<f64>> = t
+        .normalize
+        .iter()
+        .map(|m| normalizer(def, recs, m))
+        .collect();
     let mut out = header
         .iter()
         .map(|h| field(h))
