@@ -185,6 +185,25 @@ pub fn serve(args: ServeArgs) -> ExitCode {
             s.task, s.ending, s.duration, s.wall_time, s.states_published, s.state_rate, s.commands,
             s.commands_rejected, s.input_timeout_steps, s.late_steps
         );
+        println!("  simulation step {:.2} ms", s.dt * 1e3);
+        if let Some(f) = &s.flight {
+            match f.touchdown {
+                Some(td) => println!(
+                    "  flight: lift-off {:.3} s, touchdown {:.3} s ({:.0} ms in the air)",
+                    f.liftoff,
+                    td,
+                    (td - f.liftoff) * 1e3
+                ),
+                None => println!("  flight: lift-off {:.3} s, ended in the air", f.liftoff),
+            }
+        }
+        if let Some(sc) = &s.success {
+            if sc.ok {
+                println!("  success: yes");
+            } else {
+                println!("  success: no ({})", sc.reasons.join("; "));
+            }
+        }
         for f in &s.faults {
             println!("  fault: {f}");
         }
@@ -257,6 +276,9 @@ fn print_endpoint(s: &EndpointSummary) {
         s.clamped_ticks,
         s.safe_mode.as_deref().unwrap_or("no")
     );
+    if s.diagnostics_published > 0 {
+        println!("  {} diagnostics messages published", s.diagnostics_published);
+    }
     for f in &s.faults {
         println!("  fault: {f}");
     }

@@ -205,7 +205,11 @@ pub struct LcmConfig {
     /// Supervisor control channel (`ctl.lcmt_supervisor_command`, `command = "clear"`).
     #[serde(default = "lcm_defaults::control_channel")]
     pub control_channel: String,
-    /// Rate at which `serve-sim` publishes the state (Hz).
+    /// Channel of the controller's per-tick diagnostics (`lcmt_osc_output`, OSC controllers).
+    #[serde(default = "lcm_defaults::diagnostics_channel")]
+    pub diagnostics_channel: String,
+    /// Rate at which `serve-sim` publishes the state (Hz); when it is above `1 / sim.dt`,
+    /// serve-sim steps its simulator at `sim.dt / ceil(sim.dt × state_rate)` instead.
     #[serde(default = "lcm_defaults::state_rate")]
     pub state_rate: f64,
     /// Rate of the controller loop against the robot (Hz).
@@ -229,6 +233,7 @@ impl Default for LcmConfig {
             input_type: lcm_defaults::input_type(),
             estop_channel: lcm_defaults::estop_channel(),
             control_channel: lcm_defaults::control_channel(),
+            diagnostics_channel: lcm_defaults::diagnostics_channel(),
             state_rate: lcm_defaults::state_rate(),
             control_rate: lcm_defaults::control_rate(),
             names: BTreeMap::new(),
@@ -303,6 +308,9 @@ mod lcm_defaults {
     }
     pub fn control_channel() -> String {
         "CTL_SUPERVISOR".into()
+    }
+    pub fn diagnostics_channel() -> String {
+        "OSC_DEBUG".into()
     }
     pub fn state_rate() -> f64 {
         2000.0
@@ -833,6 +841,7 @@ fn check_lcm(r: &RobotConfig, urdf: Option<&UrdfNames>, c: &mut Checker) {
         ("input_channel", &l.input_channel),
         ("estop_channel", &l.estop_channel),
         ("control_channel", &l.control_channel),
+        ("diagnostics_channel", &l.diagnostics_channel),
     ] {
         if ch.is_empty() || ch.len() > 63 || ch.contains('\0') {
             c.value(

@@ -362,6 +362,12 @@ impl RobotLink {
         Ok(())
     }
 
+    /// Publishes `msg` on `channel` (the controller's diagnostics), reusing the link's buffer.
+    pub fn publish<M: LcmMessage>(&mut self, channel: &str, msg: &M) -> Result<(), LinkError> {
+        self.lcm.publish(channel, msg)?;
+        Ok(())
+    }
+
     /// Passes the controller's command `u` through the supervisor and publishes the result,
     /// stamped with the newest state's `utime`. Returns what was sent.
     pub fn send(&mut self, u: &[f64]) -> Result<&[f64], LinkError> {

@@ -17,6 +17,22 @@ pub trait Controller: std::fmt::Debug {
     fn report(&self) -> Option<serde_json::Value> {
         None
     }
+
+    /// The last tick's diagnostics (OSC controllers: what `lcmt_osc_output` carries), borrowed
+    /// without allocating; `None` if the controller has none.
+    fn diagnostics(&self) -> Option<TickDiagnostics<'_>> {
+        None
+    }
+}
+
+/// One tick's diagnostics of an OSC-based controller.
+#[derive(Debug, Clone, Copy)]
+pub struct TickDiagnostics<'a> {
+    /// The FSM state (jump: the state id, CROUCH = 0 ..; walk: the stance leg, left = 0;
+    /// the plain OSC: 0).
+    pub fsm_state: i32,
+    /// The OSC's diagnostics of the tick.
+    pub osc: &'a crate::control::osc::OscDiagnostics,
 }
 
 /// Zero torque.

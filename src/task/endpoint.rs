@@ -5,20 +5,40 @@
 //!   real-time clock at the robot's `lcm.control_rate`, on the newest state received
 //!   ([`RobotLink`]), every command through the safety supervisor. The MCAP log records what
 //!   was received (`/state`, robot time) and sent (`/torque/commanded`, `/torque/sent`), each
-//!   tick's timing (`/timing`) and every fault and supervisor transition (`/events`).
+//!   tick's timing (`/timing`) and every fault and supervisor transition (`/events`). A
+//!   controller with per-tick diagnostics (the OSC controllers,
+//!   [`super::controller::Controller::diagnostics`]) publishes them each tick as
+//!   `lcmt_osc_output` on the robot's `lcm.diagnostics_channel`, after the command, and the
+//!   log records the same message as JSON on `/osc`.
 //! - [`serve_sim`] (`ctl serve-sim TASK --endpoint URL`): the simulator as the robot process
 //!   ([`RobotServer`]): real time (or `rate` × real time), state published at the robot's
-//!   `lcm.state_rate` (at most once per simulation step), the newest torques applied through
-//!   the simulator's modelled actuator delay, and zero torque once the newest command is older
-//!   than `lcm.safety.input_timeout` (the robot side of the supervisor's rule). It holds the
-//!   initial state, publishing it, until the first command arrives (a robot on its gantry).
+//!   `lcm.state_rate` (2 kHz, as the issue and Cassie's state estimator), the newest torques
+//!   applied through the simulator's modelled actuator delay, and zero torque once the newest
+//!   command is older than `lcm.safety.input_timeout` (the robot side of the supervisor's
+//!   rule). It holds the initial state, publishing it, until the first command arrives (a
+//!   robot on its gantry).
+//!
+//!   **Publish rate and step.** Every published state is a new simulator state: when the
+//!   state rate is above `1 / sim.dt`, serve-sim steps its simulator at
+//!   `sim.dt / ceil(sim.dt × state_rate)` (0.5 ms for a 1 ms task at 2 kHz) and publishes after
+//!   every step; otherwise it keeps `sim.dt` and publishes every `round(1 / (state_rate dt))`
+//!   steps. A 1 ms task therefore runs with half the step over LCM than in-process (SAP's
+//!   result converges with the step; the closed-loop tests bound the difference).
+//!   The task's `[initial.noise]`, `[[perturbations]]` and `[success]` criteria apply as in
+//!   the in-process run ([`super::run::StepMonitor`], the same code); `summary.json` reports
+//!   the flight and the success criteria.
 //!
 //! Time in both is the robot's clock: serve-sim stamps states with simulated time, and the
 //! controller uses the newest state's stamp, as dairlib's controllers do.
 
-use super::run::{Ending, Observer, INTERRUPT};
+use super::run::{
+    apply_initial_noise, Ending, FlightSummary, Observer, StepMonitor, SuccessSummary, INTERRUPT,
+};
+use super::controller::TickDiagnostics;
 use super::{build_model, build_sim_model, build_world, controller, initial_state, TaskError};
 use crate::config::{LoadedTask, SafeModeKind};
+use crate::control::osc::diagnostics::REGULARIZATION_COST_NAMES;
+use crate::endpoint::lcm::OscOutput;
 use crate::endpoint::robot::{LinkConfig, LinkStats, RobotLink, RobotServer, ServerConfig};
 use crate::endpoint::supervisor::{Event as SupEvent, Rejections, SafeAction, SupervisorConfig};
 use crate::log::{
@@ -75,6 +95,9 @@ pub struct ServeSummary {
     pub duration: f64,
     /// Simulation steps.
     pub steps: u64,
+    /// Simulation step used (s): the task's `sim.dt`, divided so that every published state is
+    /// a new one (module docs).
+    pub dt: f64,
     /// Wall time of the real-time loop (s).
     pub wall_time: f64,
     /// States published.
@@ -97,6 +120,10 @@ pub struct ServeSummary {
     pub min_base_height: Option<f64>,
     /// Faults, in order.
     pub faults: Vec<String>,
+    /// The longest phase with no robot contact point touching anything, if any.
+    pub flight: Option<FlightSummary>,
+    /// The task's `[success]` criteria, evaluated over the run (absent without `[success]`).
+    pub success: Option<SuccessSummary>,
 }
 
 fn link_err(e: crate::endpoint::robot::LinkError) -> TaskError {
@@ -109,14 +136,15 @@ pub fn serve_sim(
     opts: &ServeOptions,
     observer: &mut dyn Observer,
 ) -> Result<(ServeSummary, Simulator), TaskError> {
-    if !task.task.perturbations.is_empty() {
-        return Err(TaskError::Setup(
-            "serve-sim does not apply [[perturbations]] yet; run the task in-process".into(),
-        ));
-    }
     if !(opts.rate > 0.0 && opts.rate.is_finite()) {
         return Err(TaskError::Setup(format!("rate {} must be > 0", opts.rate)));
     }
+    // Substeps so that every published state is a new one (module docs).
+    let lcm = &task.robot.lcm;
+    let substeps = ((task.task.sim.dt * lcm.state_rate - 1e-9).ceil() as u64).max(1);
+    let mut fine = task.clone();
+    fine.task.sim.dt = task.task.sim.dt / substeps as f64;
+    let task = &fine;
     let m = build_sim_model(task)?;
     let (mut q0, mut v0) = initial_state(task, &m)?;
     let robot = build_model(&task.robot)?;
@@ -130,6 +158,9 @@ pub fn serve_sim(
         (q0, v0) = start;
     }
     let world = build_world(task, m)?;
+    let robot_bodies = world.model.bodies.len() - task.task.world.objects.len();
+    apply_initial_noise(task, &world.model, robot_bodies, &mut q0, &mut v0);
+    let mut monitor = StepMonitor::new(task, &world, robot_bodies)?;
     let dt = world.dt;
     let floating = world
         .model
@@ -138,7 +169,6 @@ pub fn serve_sim(
         .position(|b| b.joint == crate::model::JointKind::Floating);
     let base_z = floating.map(|b| world.model.bodies[b].q_idx + 6);
     let mut sim = Simulator::new(world, q0, v0).map_err(|e| TaskError::Setup(e.to_string()))?;
-    let lcm = &task.robot.lcm;
     let actuator_names: Vec<String> = task
         .robot
         .actuators
@@ -164,6 +194,7 @@ pub fn serve_sim(
         ending: Ending::Completed,
         duration: 0.0,
         steps: 0,
+        dt,
         wall_time: 0.0,
         states_published: 0,
         state_rate: 1.0 / (publish_every as f64 * dt),
@@ -175,6 +206,8 @@ pub fn serve_sim(
         final_q: Default::default(),
         min_base_height: None,
         faults: Vec::new(),
+        flight: None,
+        success: None,
     };
     let zeros = vec![0.0; actuator_names.len()];
     let mut commanded = zeros.clone();
@@ -254,7 +287,10 @@ pub fn serve_sim(
             }
         }
         sim.command(&commanded);
+        monitor.before_step(k, dt, &mut sim);
         sim.step();
+        sim.update_kinematics();
+        monitor.after_step(&sim);
         observer.on_step(&sim, &commanded);
         if let Some(iz) = base_z {
             let z = sim.q()[iz];
@@ -303,6 +339,7 @@ pub fn serve_sim(
         .zip(sim.q().iter())
         .map(|(n, x)| (n.clone(), *x))
         .collect();
+    (s.flight, s.success) = monitor.finish(s.ending);
     Ok((s, sim))
 }
 
@@ -383,6 +420,56 @@ pub struct EndpointSummary {
     pub faults: Vec<String>,
     /// What the controller measured.
     pub controller: Option<serde_json::Value>,
+    /// Diagnostics messages (`lcmt_osc_output`) published.
+    pub diagnostics_published: u64,
+}
+
+fn set(dst: &mut Vec<f64>, src: &[f64]) {
+    dst.clear();
+    dst.extend_from_slice(src);
+}
+
+/// Copies a tick's diagnostics into an `lcmt_osc_output` stamped `utime` (µs), reusing the
+/// message's buffers (no allocation once it has seen a tick of the same controller).
+pub fn fill_osc_output(msg: &mut OscOutput, utime: i64, d: &TickDiagnostics<'_>) {
+    let o = d.osc;
+    msg.utime = utime;
+    msg.fsm_state = d.fsm_state;
+    let qp = &mut msg.qp_output;
+    qp.solve_time = o.solve_time;
+    set(&mut qp.u_sol, &o.u);
+    set(&mut qp.lambda_c_sol, &o.lambda_c);
+    set(&mut qp.lambda_h_sol, &o.lambda_h);
+    set(&mut qp.dv_sol, &o.vdot);
+    set(&mut qp.epsilon_sol, &o.epsilon);
+    let n = o.objectives.len();
+    msg.tracking_data_names.resize_with(n, String::new);
+    msg.tracking_costs.resize(n, 0.0);
+    msg.tracking_data.resize_with(n, Default::default);
+    for (k, od) in o.objectives.iter().enumerate() {
+        msg.tracking_data_names[k].clone_from(&od.name);
+        msg.tracking_costs[k] = od.cost;
+        let td = &mut msg.tracking_data[k];
+        td.name.clone_from(&od.name);
+        td.is_active = od.active;
+        set(&mut td.y, &od.y);
+        set(&mut td.y_des, &od.y_des);
+        set(&mut td.error_y, &od.error_y);
+        set(&mut td.ydot, &od.ydot);
+        set(&mut td.ydot_des, &od.ydot_des);
+        set(&mut td.error_ydot, &od.error_ydot);
+        set(&mut td.yddot_des, &od.yddot_des);
+        set(&mut td.yddot_command, &od.yddot_command);
+        set(&mut td.yddot_command_sol, &od.yddot_command_sol);
+    }
+    set(&mut msg.regularization_costs, &o.regularization_costs);
+    let names = &mut msg.regularization_cost_names;
+    names.resize_with(REGULARIZATION_COST_NAMES.len(), String::new);
+    for (dst, src) in names.iter_mut().zip(REGULARIZATION_COST_NAMES) {
+        if dst != src {
+            *dst = src.to_string();
+        }
+    }
 }
 
 /// One control tick, on `/timing`.
@@ -401,6 +488,7 @@ struct EndpointLog {
     cmd: crate::log::Channel<NamedValues>,
     sent: crate::log::Channel<NamedValues>,
     timing: crate::log::Channel<Json<TickRecord>>,
+    osc: crate::log::Channel<Json<OscOutput>>,
     events: crate::log::Channel<Log>,
 }
 
@@ -436,6 +524,24 @@ impl EndpointLog {
                 }),
             )?,
         )?;
+        let osc = rec.channel::<Json<OscOutput>>(
+            "/osc",
+            JsonLayout::new(
+                "dairlib.lcmt_osc_output",
+                serde_json::json!({
+                    "type": "object",
+                    "properties": {
+                        "utime": num, "fsm_state": num,
+                        "qp_output": {"type": "object"},
+                        "tracking_data_names": {"type": "array"},
+                        "tracking_costs": {"type": "array"},
+                        "regularization_costs": {"type": "array"},
+                        "regularization_cost_names": {"type": "array"},
+                        "tracking_data": {"type": "array"}
+                    }
+                }),
+            )?,
+        )?;
         let events = rec.channel::<Log>(topics::EVENTS, ())?;
         rec.attach(
             "robot.urdf",
@@ -449,6 +555,7 @@ impl EndpointLog {
             cmd,
             sent,
             timing,
+            osc,
             events,
         })
     }
@@ -535,7 +642,9 @@ pub fn run_endpoint(
         safe_mode: None,
         faults: Vec::new(),
         controller: None,
+        diagnostics_published: 0,
     };
+    let mut osc_msg = OscOutput::default();
     let (mut jitter, mut compute, mut ages) = (Vec::new(), Vec::new(), Vec::new());
     let mut commanded = vec![0.0; actuator_names.len()];
     let mut log_error: Option<String> = None;
@@ -590,6 +699,16 @@ pub fn run_endpoint(
             s.deadline_misses += 1;
             next = done; // skip the missed ticks, no burst to catch up
         }
+        let diag = ctrl.diagnostics();
+        if let Some(d) = &diag {
+            fill_osc_output(&mut osc_msg, link.state_utime(), d);
+            if let Err(e) = link.publish(&lcm.diagnostics_channel, &osc_msg) {
+                s.ending = Ending::Fault;
+                s.faults.push(e.to_string());
+                break;
+            }
+            s.diagnostics_published += 1;
+        }
         s.ticks += 1;
         jitter.push(late);
         compute.push(took);
@@ -630,6 +749,9 @@ pub fn run_endpoint(
                         deadline_miss: miss,
                     },
                 )?;
+                if diag.is_some() {
+                    r.rec.write(&r.osc, t, &osc_msg)?;
+                }
                 let n = s.faults.len();
                 for f in &s.faults[n - events.len()..] {
                     r.event(t, Level::Warning, f)?;

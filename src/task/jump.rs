@@ -494,6 +494,12 @@ impl Controller for JumpController {
             "osc_tick": time_stats(&self.tick_times),
         }))
     }
+
+    fn diagnostics(&self) -> Option<super::controller::TickDiagnostics<'_>> {
+        let fsm_state = self.fsm.current().map_or(-1, |p| p.state.0 as i32);
+        let osc = self.osc.diagnostics();
+        Some(super::controller::TickDiagnostics { fsm_state, osc })
+    }
 }
 
 /// The trajectory's initial state in the plant's coordinates: every plant coordinate the

@@ -334,6 +334,11 @@ impl Controller for OscController {
         }))
     }
 
+    fn diagnostics(&self) -> Option<super::controller::TickDiagnostics<'_>> {
+        let osc = self.osc.diagnostics();
+        Some(super::controller::TickDiagnostics { fsm_state: 0, osc })
+    }
+
     fn tick(&mut self, obs: &Observation) -> &[f64] {
         let start = std::time::Instant::now();
         self.tick_inner(obs);

@@ -314,6 +314,117 @@ impl SuccessCheck {
     }
 }
 
+/// The task's `[initial.noise]` (if any) applied to `(q, v)`, seeded with `sim.seed`; the
+/// robot's bodies are the first `robot_bodies` of `m`.
+pub(crate) fn apply_initial_noise(
+    task: &LoadedTask,
+    m: &crate::model::Model,
+    robot_bodies: usize,
+    q: &mut nalgebra::DVector<f64>,
+    v: &mut nalgebra::DVector<f64>,
+) {
+    if let Some(n) = &task.task.initial.noise {
+        perturb_initial_state(n, task.task.sim.seed, m, robot_bodies, q, v);
+    }
+}
+
+/// What a simulated run applies and checks step by step, shared by [`simulate`] and
+/// `serve-sim` ([`super::endpoint::serve_sim`]): the task's `[[perturbations]]` (external
+/// forces), its `[success]` criteria and the flight phases.
+#[derive(Debug)]
+pub(crate) struct StepMonitor {
+    /// Per perturbation: point, force, start, end.
+    pushes: Vec<(BodyPoint, Vector3<f64>, f64, f64)>,
+    active: Vec<bool>,
+    now: Vec<bool>,
+    forces: Vec<(BodyPoint, Vector3<f64>)>,
+    success: Option<SuccessCheck>,
+    flight: FlightTracker,
+    floating: Option<usize>,
+    npoints: usize,
+}
+
+impl StepMonitor {
+    /// For `task` in `world`, whose first `robot_bodies` bodies are the robot's.
+    pub(crate) fn new(
+        task: &LoadedTask,
+        world: &crate::sim::World,
+        robot_bodies: usize,
+    ) -> Result<Self, TaskError> {
+        let pushes = task
+            .task
+            .perturbations
+            .iter()
+            .map(|p| {
+                let at = BodyPoint::new(&world.model, &p.frame, &Vector3::from(p.point))
+                    .map_err(|e| TaskError::Setup(format!("perturbation: {e}")))?;
+                Ok((at, Vector3::from(p.force), p.start, p.start + p.duration))
+            })
+            .collect::<Result<Vec<_>, TaskError>>()?;
+        let success = task
+            .task
+            .success
+            .as_ref()
+            .map(|c| SuccessCheck::new(c, &task.robot))
+            .transpose()?;
+        Ok(Self {
+            active: vec![false; pushes.len()],
+            now: vec![false; pushes.len()],
+            forces: Vec::with_capacity(pushes.len()),
+            pushes,
+            success,
+            flight: FlightTracker::default(),
+            floating: world.model.bodies[..robot_bodies]
+                .iter()
+                .position(|b| b.joint == JointKind::Floating),
+            npoints: task.robot.contacts.len(),
+        })
+    }
+
+    /// Before step `k` (of length `dt`): the external forces of the perturbations acting on
+    /// it. A perturbation acts on the steps whose start time `t = k dt` has `start <= t < end`
+    /// (compared with a tolerance of 1e-6 dt, so that times on the step grid are exact).
+    pub(crate) fn before_step(&mut self, k: u64, dt: f64, sim: &mut Simulator) {
+        let t = k as f64 * dt;
+        let eps = 1e-6 * dt;
+        for (on, &(_, _, a, b)) in self.now.iter_mut().zip(&self.pushes) {
+            *on = a - eps <= t && t < b - eps;
+        }
+        if self.now != self.active {
+            self.forces.clear();
+            self.forces.extend(
+                self.pushes
+                    .iter()
+                    .zip(&self.now)
+                    .filter(|(_, on)| **on)
+                    .map(|(p, _)| (p.0, p.1)),
+            );
+            sim.set_external_forces(&self.forces);
+            self.active.copy_from_slice(&self.now);
+        }
+    }
+
+    /// After a step (the simulator's kinematics must be current): the success criteria and
+    /// the flight tracker.
+    pub(crate) fn after_step(&mut self, sim: &Simulator) {
+        if let Some(sc) = &mut self.success {
+            sc.step(sim, self.floating, self.npoints);
+        }
+        self.flight.step(sim, self.npoints);
+    }
+
+    /// The longest flight and the success criteria's outcome for a run that ended so.
+    pub(crate) fn finish(
+        self,
+        ending: Ending,
+    ) -> (Option<FlightSummary>, Option<SuccessSummary>) {
+        (
+            self.flight.report(),
+            self.success.map(|sc| sc.report(ending)),
+        )
+    }
+}
+
 /// Adds the seeded Gaussian noise of `[initial.noise]` to the robot's initial velocities and a
 /// horizontal shift of its floating base (Box-Muller on a ChaCha stream from `seed`).
 fn perturb_initial_state(
@@ -424,34 +535,10 @@ pub fn simulate(
     let floating = world.model.bodies[..robot_bodies]
         .iter()
         .position(|b| b.joint == JointKind::Floating);
-    if let Some(n) = &task.task.initial.noise {
-        perturb_initial_state(
-            n,
-            task.task.sim.seed,
-            &world.model,
-            robot_bodies,
-            &mut q0,
-            &mut v0,
-        );
-    }
-    let mut success = task
-        .task
-        .success
-        .as_ref()
-        .map(|c| SuccessCheck::new(c, &task.robot))
-        .transpose()?;
+    apply_initial_noise(task, &world.model, robot_bodies, &mut q0, &mut v0);
+    let mut monitor = StepMonitor::new(task, &world, robot_bodies)?;
     // Slip is reported for the robot's contact points (listed first), not objects' corners.
     let npoints = task.robot.contacts.len();
-    let pushes = task
-        .task
-        .perturbations
-        .iter()
-        .map(|p| {
-            let at = BodyPoint::new(&world.model, &p.frame, &Vector3::from(p.point))
-                .map_err(|e| TaskError::Setup(format!("perturbation: {e}")))?;
-            Ok((at, Vector3::from(p.force), p.start, p.start + p.duration))
-        })
-        .collect::<Result<Vec<_>, TaskError>>()?;
     let object_q: Vec<usize> = world.model.bodies[robot_bodies..]
         .iter()
         .map(|b| b.q_idx)
@@ -508,12 +595,9 @@ pub fn simulate(
         flight: None,
         success: None,
     };
-    let mut active: Vec<bool> = vec![false; pushes.len()];
-    let mut forces = Vec::with_capacity(pushes.len());
     let mut slip = vec![0.0f64; npoints];
     let mut last_contact: Vec<Option<Vector3<f64>>> = vec![None; npoints];
     let mut iters_total = 0usize;
-    let mut flight = FlightTracker::default();
     let mut commanded = vec![0.0; actuators.len()];
     let start = Instant::now();
     for k in 0..n_steps {
@@ -529,26 +613,7 @@ pub fn simulate(
             commanded.copy_from_slice(u);
             sim.command(u);
         }
-        // Perturbations act on the steps whose start time t = k dt has start <= t < end
-        // (compared with a tolerance of 1e-6 dt, so that times on the step grid are exact).
-        let t = k as f64 * dt;
-        let eps = 1e-6 * dt;
-        let now: Vec<bool> = pushes
-            .iter()
-            .map(|&(_, _, a, b)| a - eps <= t && t < b - eps)
-            .collect();
-        if now != active {
-            forces.clear();
-            forces.extend(
-                pushes
-                    .iter()
-                    .zip(&now)
-                    .filter(|(_, on)| **on)
-                    .map(|(p, _)| (p.0, p.1)),
-            );
-            sim.set_external_forces(&forces);
-            active = now;
-        }
+        monitor.before_step(k, dt, &mut sim);
         sim.step();
         let st = sim.last_stats();
         iters_total += st.iterations;
@@ -598,10 +663,7 @@ pub fn simulate(
             let tilt = z.dot(z0).clamp(-1.0, 1.0).acos().to_degrees();
             o.max_tilt_deg = o.max_tilt_deg.max(tilt);
         }
-        if let Some(sc) = &mut success {
-            sc.step(&sim, floating, npoints);
-        }
-        flight.step(&sim, npoints);
+        monitor.after_step(&sim);
         observer.on_step(&sim, &commanded);
         if !sim.q().iter().chain(sim.v().iter()).all(|x| x.is_finite()) {
             s.ending = Ending::Fault;
@@ -628,8 +690,7 @@ pub fn simulate(
     };
     s.max_contact_slip = slip.iter().copied().fold(0.0, f64::max);
     s.controller = ctrl.report();
-    s.flight = flight.report();
-    s.success = success.map(|sc| sc.report(s.ending));
+    (s.flight, s.success) = monitor.finish(s.ending);
     Ok((s, sim))
 }
 

@@ -305,6 +305,13 @@ impl Controller for WalkController {
             "osc_tick": time_stats(&self.tick_times),
         }))
     }
+
+    fn diagnostics(&self) -> Option<super::controller::TickDiagnostics<'_>> {
+        // The stance leg: left (0) while the left foot's contact is the active one.
+        let fsm_state = if self.input.contacts_active[0] { 0 } else { 1 };
+        let osc = self.osc.diagnostics();
+        Some(super::controller::TickDiagnostics { fsm_state, osc })
+    }
 }
 
 /// Initial state of the walk: the gait's state at t = 0 in the plant's coordinates, with the

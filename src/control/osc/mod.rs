@@ -6,9 +6,11 @@
 //! Per tick ([`Osc::solve`]): velocity kinematics and dynamics of the controller's model at the
 //! measured state; each active objective's `J_y`, `J̇_y v` and commanded acceleration
 //! (3.17) (derivative feedback on the projected velocity error (4.10) when an impact window is
-//! open); the QP ([`qp`]); its solution's torques `u`.
+//! open); the QP ([`qp`]); its solution's torques `u`; the tick's diagnostics
+//! ([`diagnostics`], what dairlib's `lcmt_osc_output` carries).
 
 pub mod clarabel;
+pub mod diagnostics;
 pub mod impact_invariant;
 pub mod objective;
 pub mod qp;
@@ -16,6 +18,7 @@ pub mod qp;
 use crate::model::constraints::{BodyPoint, Distance};
 use crate::model::{self, Data, Model};
 use nalgebra::{DMatrix, DVector};
+pub use diagnostics::{ObjectiveDiagnostics, OscDiagnostics};
 use objective::{Evaluated, Objective, Reference};
 use qp::QpData;
 
@@ -100,6 +103,7 @@ pub struct Osc {
     pub lambda: Vec<[f64; 3]>,
     /// Number of tangent rows per contact point (2 in 3-D, 1 for planar robots).
     planar: Vec<bool>,
+    diag: OscDiagnostics,
 }
 
 impl Osc {
@@ -127,7 +131,17 @@ impl Osc {
                 jc.row(1).amax() < 1e-12
             })
             .collect();
+        let diag = OscDiagnostics::new(
+            objectives
+                .iter()
+                .map(|o| (o.name.clone(), o.output_len(), o.dim())),
+            nv,
+            actuators.len(),
+            contacts.len(),
+            holonomic.len(),
+        );
         Self {
+            diag,
             u: DVector::zeros(actuators.len()),
             vdot: DVector::zeros(nv),
             lambda: vec![[0.0; 3]; contacts.len()],
@@ -150,6 +164,11 @@ impl Osc {
     /// Kinematics workspace at the last tick's state.
     pub fn data(&self) -> &Data {
         &self.data
+    }
+
+    /// Diagnostics of the last tick ([`Osc::build`] and [`Osc::read_solution`]).
+    pub fn diagnostics(&self) -> &OscDiagnostics {
+        &self.diag
     }
 
     /// Evaluations of the objectives at the last tick (J, J̇v, errors, ẏ).
@@ -204,7 +223,9 @@ impl Osc {
 
         // Cost: tracking objectives (3.18).
         for (k, o) in self.objectives.iter().enumerate() {
+            let dg = &mut self.diag.objectives[k];
             let Some(Some(r)) = input.references.get(k) else {
+                dg.clear();
                 continue;
             };
             let ev = &self.evals[k];
@@ -213,6 +234,18 @@ impl Osc {
             let kd_scale = input.kd_scale.get(k).copied().unwrap_or(1.0);
             let cmd = o.command(ev, r, vel_err, kd_scale, yaw.as_ref());
             let ws = input.weight_scale.get(k).copied().unwrap_or(1.0);
+            dg.active = true;
+            dg.y.copy_from_slice(ev.y.as_slice());
+            dg.y_des.copy_from_slice(r.y.as_slice());
+            dg.error_y.copy_from_slice(ev.err.as_slice());
+            dg.ydot.copy_from_slice(ev.ydot.as_slice());
+            dg.ydot_des.copy_from_slice(r.ydot.as_slice());
+            for d in 0..ev.dim {
+                dg.error_ydot[d] = vel_err.map_or(r.ydot[d] - ev.ydot[d], |e| e[d]);
+                dg.w[d] = o.w[d] * ws;
+            }
+            dg.yddot_des.copy_from_slice(r.yddot.as_slice());
+            dg.yddot_command.copy_from_slice(cmd.as_slice());
             // ‖ÿ_cmd - J v̇ - J̇ v‖²_W: P += Jᵀ W J, q -= Jᵀ W (ÿ_cmd - J̇ v).
             for d in 0..ev.dim {
                 let w = o.w[d] * ws;
@@ -342,6 +375,9 @@ impl Osc {
             qp.l_in[irow + k] = a.u_min;
             qp.u_in[irow + k] = a.u_max;
         }
+        self.diag.solved = false;
+        self.diag.solve_time = f64::NAN;
+        self.diag.built_at = Some(std::time::Instant::now());
     }
 
     /// Reads the solution `x` of the last built QP into torques, accelerations and forces.
@@ -350,6 +386,7 @@ impl Osc {
         let nu = self.actuators.len();
         self.vdot.copy_from(&x.rows(0, nv));
         self.u.copy_from(&x.rows(nv, nu));
+        let solve_time = self.diag.built_at.map_or(f64::NAN, |t| t.elapsed().as_secs_f64());
         let mut col = nv + nu;
         for (i, lam) in self.lambda.iter_mut().enumerate() {
             *lam = [0.0; 3];
@@ -363,7 +400,67 @@ impl Osc {
                 }
             }
         }
+        self.record_solution(x, input, solve_time);
         &self.u
+    }
+
+    /// The solution half of the diagnostics: `[v̇, u, λ_c, λ_h, ε]`, each objective's `ÿ_sol`
+    /// and cost, the regularisation costs.
+    fn record_solution(&mut self, x: &DVector<f64>, input: &TickInput, solve_time: f64) {
+        let nv = self.model.nv;
+        let nu = self.actuators.len();
+        let nh = self.holonomic.len();
+        let soft = self.settings.w_soft_constraint;
+        // x = [v̇ (nv), u (nu), λ_c (nl), λ_h (nh), ε (nl if soft)].
+        let nl = x.len().saturating_sub(nv + nu + nh) / if soft.is_some() { 2 } else { 1 };
+        let d = &mut self.diag;
+        d.solved = true;
+        d.solve_time = solve_time;
+        d.vdot.copy_from_slice(&x.as_slice()[..nv]);
+        d.u.copy_from_slice(&x.as_slice()[nv..nv + nu]);
+        d.lambda_c.clear();
+        d.lambda_c
+            .extend_from_slice(&x.as_slice()[nv + nu..nv + nu + nl]);
+        d.lambda_h
+            .copy_from_slice(&x.as_slice()[nv + nu + nl..nv + nu + nl + nh]);
+        d.epsilon.clear();
+        if soft.is_some() {
+            d.epsilon.extend_from_slice(&x.as_slice()[nv + nu + nl + nh..]);
+        }
+        for (k, dg) in d.objectives.iter_mut().enumerate() {
+            if !dg.active {
+                continue;
+            }
+            let ev = &self.evals[k];
+            let mut cost = 0.0;
+            for r in 0..ev.dim {
+                let sol = (0..nv).map(|a| ev.j[(r, a)] * self.vdot[a]).sum::<f64>() + ev.jdot_v[r];
+                dg.yddot_command_sol[r] = sol;
+                let e = dg.yddot_command[r] - sol;
+                cost += dg.w[r] * e * e;
+            }
+            dg.cost = cost;
+        }
+        let s = &self.settings;
+        let input_cost = s.w_input * d.u.iter().map(|u| u * u).sum::<f64>();
+        let accel_cost = (0..nv).map(|a| s.w_accel[a] * d.vdot[a].powi(2)).sum();
+        let mut lambda_cost = 0.0;
+        let mut row = 0;
+        for (i, _) in self.contacts.iter().enumerate() {
+            if !input.contacts_active.get(i).copied().unwrap_or(false) {
+                continue;
+            }
+            let des = input.lambda_des.get(i).copied().unwrap_or([0.0; 3]);
+            let comps: &[usize] = if self.planar[i] { &[0, 2] } else { &[0, 1, 2] };
+            for &c in comps {
+                if let Some(l) = d.lambda_c.get(row) {
+                    lambda_cost += s.w_lambda * (l - des[c]).powi(2);
+                }
+                row += 1;
+            }
+        }
+        let soft_cost = soft.map_or(0.0, |w| w * d.epsilon.iter().map(|e| e * e).sum::<f64>());
+        d.regularization_costs = [input_cost, accel_cost, lambda_cost, soft_cost];
     }
 
     /// The torques of the last solution.

@@ -172,7 +172,7 @@ impl LcmMessage for RobotInput {
 }
 
 /// `dairlib.lcmt_osc_qp_output` (nested in [`OscOutput`]).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct OscQpOutput {
     /// QP solve time (s).
     pub solve_time: f64,
@@ -249,7 +249,7 @@ impl OscQpOutput {
 }
 
 /// `dairlib.lcmt_osc_tracking_data` (nested in [`OscOutput`]).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct OscTrackingData {
     /// Objective name.
     pub name: String,
@@ -333,7 +333,7 @@ impl OscTrackingData {
 }
 
 /// `dairlib.lcmt_osc_output`: one OSC tick's diagnostics.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct OscOutput {
     /// Time stamp (µs).
     pub utime: i64,
