@@ -761,3 +761,52 @@ fn cassie_jump_over_memq_matches_the_in_process_run() {
     let osc = report.channel("/osc").map_or(0, |ch| ch.message_count);
     assert_eq!(osc, c.ticks);
 }
+
+/// serve-sim applies the task's `[[perturbations]]` as the in-process run does (the same
+/// code, `run::StepMonitor`): the tray of `tray_rest` pushed at about twice its friction limit
+/// slides, and it ends where the in-process run at serve-sim's step leaves it. The tray does
+/// not touch the arm, so its motion does not depend on the controller's timing over LCM and
+/// the two agree to the contact solver's tolerance.
+#[test]
+fn serve_sim_applies_perturbations_as_the_in_process_run() {
+    let push = "[{frame = \"tray\", force = [3.5, 0, 0], start = 0.1, duration = 0.2}]";
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/tray_rest.toml");
+    let sets = vec![
+        ("perturbations".to_string(), push.to_string()),
+        ("duration".to_string(), "0.5".to_string()),
+    ];
+    let task = ctl::config::load_task(&p, &sets).unwrap();
+    let mut fine = task.clone();
+    fine.task.sim.dt = 0.0005; // serve-sim's step at 2 kHz
+    let (inproc, _) = simulate(&fine, &RunOptions::default(), &mut ()).unwrap();
+    let tray = inproc.objects.iter().find(|o| o.name == "tray").unwrap();
+    let url = "memq://closed_loop_push";
+    let _one_at_a_time = real_time();
+    let serve_task = task.clone();
+    let server = std::thread::spawn(move || serve_sim(&serve_task, &ServeOptions::new(url), &mut ()));
+    let opts = EndpointOptions {
+        url: url.into(),
+        duration: None,
+        connect_timeout: 20.0,
+        lost_timeout: 1.0,
+    };
+    let c = run_endpoint(&task, &opts, None, "").unwrap();
+    let (s, sim) = server.join().unwrap().unwrap();
+    assert_eq!(c.ending, Ending::Completed, "{:?}", c.faults);
+    assert_eq!(s.ending, Ending::Completed, "{:?}", s.faults);
+    assert!((s.dt - 0.0005).abs() < 1e-12);
+    let names = sim.q_names();
+    let at = |n: &str| sim.q()[names.iter().position(|x| x == n).unwrap()];
+    let (x, y, z) = (at("tray_x"), at("tray_y"), at("tray_z"));
+    println!(
+        "tray over LCM at [{x:.6}, {y:.6}, {z:.6}], in-process {:?}",
+        tray.final_position
+    );
+    assert!(x - 0.7 > 0.01, "the push moved the tray {} m", x - 0.7);
+    let d = [x, y, z]
+        .iter()
+        .zip(&tray.final_position)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-6, "tray differs by {d} m");
+}
