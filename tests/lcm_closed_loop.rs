@@ -213,12 +213,21 @@ fn closed_loop_over_memq(url: &'static str, drop: f64, delay: f64, tol: f64) {
     assert_eq!(c.diagnostics_published, c.ticks);
     assert_eq!(heard.diagnostics.len() as u64, c.ticks);
     let m = ctl::task::build_sim_model(&task).unwrap();
-    let acts: Vec<String> = task.robot.actuators.iter().map(|a| a.name.clone()).collect();
+    let acts: Vec<String> = task
+        .robot
+        .actuators
+        .iter()
+        .map(|a| a.name.clone())
+        .collect();
     let walk = ctl::task::walk::build(&task, &m.q_names, &m.v_names, &acts).unwrap();
     for m in &heard.diagnostics {
         assert!(all_finite(m));
         let stance = walk.gait().stance(m.utime as f64 * 1e-6);
-        let want = if stance == ctl::reference::gait::Leg::Left { 0 } else { 1 };
+        let want = if stance == ctl::reference::gait::Leg::Left {
+            0
+        } else {
+            1
+        };
         assert_eq!(m.fsm_state, want, "at utime {}", m.utime);
         assert_eq!(m.tracking_data.len(), 1);
         assert!(m.tracking_data[0].is_active);
@@ -295,10 +304,7 @@ fn in_own_netns(sh: &str) -> Option<std::process::Output> {
 /// `ctl serve-sim TASK` and `ctl run TASK --endpoint` as two processes over UDP multicast in
 /// the test's own network namespace: their `summary.json`s, or `None` (skipped, reason
 /// printed) without one.
-fn two_processes_over_udpm(
-    rel: &str,
-    rate: f64,
-) -> Option<(serde_json::Value, serde_json::Value)> {
+fn two_processes_over_udpm(rel: &str, rate: f64) -> Option<(serde_json::Value, serde_json::Value)> {
     let _one_at_a_time = real_time();
     let exe = env!("CARGO_BIN_EXE_ctl");
     let tasks = Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
@@ -362,11 +368,17 @@ fn cassie_jump_between_two_processes_over_udpm() {
     };
     println!(
         "two processes: success {}, flight {}, tick jitter {}, compute {}, deadline misses {}",
-        serve["success"], serve["flight"], ctl_run["tick_jitter"], ctl_run["tick_compute"],
+        serve["success"],
+        serve["flight"],
+        ctl_run["tick_jitter"],
+        ctl_run["tick_compute"],
         ctl_run["deadline_misses"]
     );
     let sc = &serve["success"];
-    assert!(sc["min_base_height_above_feet"].as_f64().unwrap() >= 0.5, "{sc}");
+    assert!(
+        sc["min_base_height_above_feet"].as_f64().unwrap() >= 0.5,
+        "{sc}"
+    );
     assert!(sc["max_tilt_deg"].as_f64().unwrap() <= 45.0, "{sc}");
     assert_eq!(sc["non_foot_contacts"], serde_json::json!([]), "{sc}");
     assert!(ctl_run["safe_mode"].is_null());
@@ -618,7 +630,9 @@ fn cassie_jump_over_memq_matches_the_in_process_run() {
     assert!(in_ok, "{JUMP_TASK} fails in-process: {:?}", inproc.success);
     // In-process at serve-sim's step, over the noise seeds: flight times and landing spread.
     let fine_dt = task.task.sim.dt
-        / (task.task.sim.dt * task.robot.lcm.state_rate - 1e-9).ceil().max(1.0);
+        / (task.task.sim.dt * task.robot.lcm.state_rate - 1e-9)
+            .ceil()
+            .max(1.0);
     let spread: Vec<(ctl::task::run::FlightSummary, f64)> = (0..4)
         .map(|seed| {
             let mut t = task.clone();
@@ -695,7 +709,10 @@ fn cassie_jump_over_memq_matches_the_in_process_run() {
     );
     assert!((fi.liftoff - fl.liftoff).abs() <= 0.010);
     assert!((fi.touchdown.unwrap() - fl.touchdown.unwrap()).abs() <= 0.010);
-    assert!(lcm_xy <= worst + 0.05, "landing {lcm_xy} m, in-process up to {worst} m");
+    assert!(
+        lcm_xy <= worst + 0.05,
+        "landing {lcm_xy} m, in-process up to {worst} m"
+    );
 
     // Diagnostics: one per tick, on the right channel, decodable (fingerprint, lengths).
     assert_eq!(heard.bad_fingerprints, 0);
@@ -727,7 +744,12 @@ fn cassie_jump_over_memq_matches_the_in_process_run() {
         assert_eq!(d.tracking_data_names, cfg.objectives);
         let active = &cfg.states[fsm.name(state)].objectives;
         for td in &d.tracking_data {
-            assert_eq!(td.is_active, active.contains(&td.name), "{} at t = {t}", td.name);
+            assert_eq!(
+                td.is_active,
+                active.contains(&td.name),
+                "{} at t = {t}",
+                td.name
+            );
         }
         if !d.qp_output.solve_time.is_finite() {
             continue; // a failed solve (counted by the controller)
@@ -783,7 +805,8 @@ fn serve_sim_applies_perturbations_as_the_in_process_run() {
     let url = "memq://closed_loop_push";
     let _one_at_a_time = real_time();
     let serve_task = task.clone();
-    let server = std::thread::spawn(move || serve_sim(&serve_task, &ServeOptions::new(url), &mut ()));
+    let server =
+        std::thread::spawn(move || serve_sim(&serve_task, &ServeOptions::new(url), &mut ()));
     let opts = EndpointOptions {
         url: url.into(),
         duration: None,

@@ -58,7 +58,12 @@ fn identities(task_file: &str) {
     let task = ctl::config::load_task(&p, &[]).unwrap();
     let m = ctl::task::build_sim_model(&task).unwrap();
     let (q0, v0) = ctl::task::initial_state(&task, &m).unwrap();
-    let acts: Vec<String> = task.robot.actuators.iter().map(|a| a.name.clone()).collect();
+    let acts: Vec<String> = task
+        .robot
+        .actuators
+        .iter()
+        .map(|a| a.name.clone())
+        .collect();
     let mut c = ctl::task::osc::build(&task, &m.q_names, &m.v_names, &acts).unwrap();
     let world = ctl::task::build_world(&task, m).unwrap();
     let mut sim = ctl::sim::Simulator::new(world, q0, v0).unwrap();
@@ -87,7 +92,9 @@ fn identities(task_file: &str) {
         for r in 0..ev.dim {
             let rhs = t.yddot_command[r] - ev.jdot_v[r];
             constant += osc.objectives[k].w[r] * rhs * rhs;
-            let sol: f64 = (0..osc.model.nv).map(|a| ev.j[(r, a)] * o.vdot[a]).sum::<f64>()
+            let sol: f64 = (0..osc.model.nv)
+                .map(|a| ev.j[(r, a)] * o.vdot[a])
+                .sum::<f64>()
                 + ev.jdot_v[r];
             assert!((sol - t.yddot_command_sol[r]).abs() < 1e-9);
             assert_eq!(t.error_y[r], ev.err[r]);
@@ -97,7 +104,10 @@ fn identities(task_file: &str) {
     let total: f64 = o.objectives.iter().map(|t| t.cost).sum::<f64>()
         + o.regularization_costs.iter().sum::<f64>();
     let two_j = 2.0 * osc.qp.objective(&x);
-    println!("{task_file}: 2 J = {two_j:.9e}, Σ costs − constant = {:.9e}", total - constant);
+    println!(
+        "{task_file}: 2 J = {two_j:.9e}, Σ costs − constant = {:.9e}",
+        total - constant
+    );
     assert!(
         (two_j - (total - constant)).abs() <= 1e-9 * constant.abs().max(1.0),
         "2 J = {two_j}, costs − constant = {}",

@@ -277,7 +277,10 @@ fn print_endpoint(s: &EndpointSummary) {
         s.safe_mode.as_deref().unwrap_or("no")
     );
     if s.diagnostics_published > 0 {
-        println!("  {} diagnostics messages published", s.diagnostics_published);
+        println!(
+            "  {} diagnostics messages published",
+            s.diagnostics_published
+        );
     }
     for f in &s.faults {
         println!("  fault: {f}");

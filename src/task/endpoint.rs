@@ -31,10 +31,10 @@
 //! Time in both is the robot's clock: serve-sim stamps states with simulated time, and the
 //! controller uses the newest state's stamp, as dairlib's controllers do.
 
+use super::controller::TickDiagnostics;
 use super::run::{
     apply_initial_noise, Ending, FlightSummary, Observer, StepMonitor, SuccessSummary, INTERRUPT,
 };
-use super::controller::TickDiagnostics;
 use super::{build_model, build_sim_model, build_world, controller, initial_state, TaskError};
 use crate::config::{LoadedTask, SafeModeKind};
 use crate::control::osc::diagnostics::REGULARIZATION_COST_NAMES;

@@ -414,10 +414,7 @@ impl StepMonitor {
     }
 
     /// The longest flight and the success criteria's outcome for a run that ended so.
-    pub(crate) fn finish(
-        self,
-        ending: Ending,
-    ) -> (Option<FlightSummary>, Option<SuccessSummary>) {
+    pub(crate) fn finish(self, ending: Ending) -> (Option<FlightSummary>, Option<SuccessSummary>) {
         (
             self.flight.report(),
             self.success.map(|sc| sc.report(ending)),

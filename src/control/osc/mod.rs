@@ -17,8 +17,8 @@ pub mod qp;
 
 use crate::model::constraints::{BodyPoint, Distance};
 use crate::model::{self, Data, Model};
-use nalgebra::{DMatrix, DVector};
 pub use diagnostics::{ObjectiveDiagnostics, OscDiagnostics};
+use nalgebra::{DMatrix, DVector};
 use objective::{Evaluated, Objective, Reference};
 use qp::QpData;
 
@@ -386,7 +386,10 @@ impl Osc {
         let nu = self.actuators.len();
         self.vdot.copy_from(&x.rows(0, nv));
         self.u.copy_from(&x.rows(nv, nu));
-        let solve_time = self.diag.built_at.map_or(f64::NAN, |t| t.elapsed().as_secs_f64());
+        let solve_time = self
+            .diag
+            .built_at
+            .map_or(f64::NAN, |t| t.elapsed().as_secs_f64());
         let mut col = nv + nu;
         for (i, lam) in self.lambda.iter_mut().enumerate() {
             *lam = [0.0; 3];
@@ -425,7 +428,8 @@ impl Osc {
             .copy_from_slice(&x.as_slice()[nv + nu + nl..nv + nu + nl + nh]);
         d.epsilon.clear();
         if soft.is_some() {
-            d.epsilon.extend_from_slice(&x.as_slice()[nv + nu + nl + nh..]);
+            d.epsilon
+                .extend_from_slice(&x.as_slice()[nv + nu + nl + nh..]);
         }
         for (k, dg) in d.objectives.iter_mut().enumerate() {
             if !dg.active {
