@@ -447,6 +447,19 @@ fn is_child(test: &str) -> bool {
 /// comes back whole; small messages measure the publish → receive latency.
 fn udpm_round_trip_body() {
     let url = "udpm://239.255.76.67:7667?ttl=0";
+    // A poll (zero timeout) on a fresh provider returns at once with nothing. It once blocked
+    // until the next datagram (the socket was blocking while cached as non-blocking), which
+    // hung serve-sim's receive loop.
+    let (tx, polled) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut c = Lcm::new(url).unwrap();
+        let mut r = Received::default();
+        let _ = tx.send(c.recv(Duration::ZERO, &mut r).unwrap());
+    });
+    let got = polled
+        .recv_timeout(Duration::from_secs(2))
+        .expect("a zero-timeout recv on a fresh udpm provider blocked");
+    assert!(!got);
     let mut a = Lcm::new(url).unwrap();
     let mut b = Lcm::new(url).unwrap();
     let mut m = cassie_state();

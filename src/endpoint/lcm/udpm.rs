@@ -389,7 +389,9 @@ impl Udpm {
             seq: 0,
             reassembler: Reassembler::default(),
             buf: vec![0; MAX_DATAGRAM + 1],
-            timeout: Some(Duration::ZERO),
+            // Unknown: the first recv sets the mode (a fresh socket blocks without a timeout,
+            // so caching it as non-blocking made a zero-timeout poll block for a datagram).
+            timeout: None,
             bad_datagrams: 0,
         })
     }
