@@ -357,9 +357,9 @@ fn rabbit_walk_between_two_processes_over_udpm() {
 /// (lift-off and touchdown within 10 ms), on its feet afterwards (the base at least 0.5 m above
 /// the feet, tilt under 45 deg, nothing but the feet touching: `[success]` without its
 /// final-speed criterion, which the in-process runs pass with 0.006-0.23 m/s against a
-/// 0.3 m/s limit depending on the noise seed, and which two processes starved of CPU by
-/// parallel builds missed, at 1.06 m/s after 358 missed deadlines), every tick's diagnostics
-/// published. The memq test asserts the full `[success]`.
+/// 0.3 m/s limit depending on the noise seed, and which two processes missed at 1.06-1.32
+/// m/s under heavy CPU contention, 155-358 missed deadlines; 3 of 3 CLI runs after the udpm
+/// fix met it at 0.02-0.03 m/s), every tick's diagnostics published. The memq test asserts the full `[success]`.
 #[test]
 fn cassie_jump_between_two_processes_over_udpm() {
     let _one_at_a_time = real_time();
@@ -615,9 +615,10 @@ fn mismatched_state_names_are_a_clear_error() {
 /// task's `[success]` criteria as the in-process run (`ctl run`, 1 ms step) does, with the same
 /// flight (lift-off and touchdown within 10 ms of the in-process run at serve-sim's 0.5 ms
 /// step). All criteria but one: the final speed (< 0.3 m/s at t = 2 s), which the in-process
-/// runs meet with 0.006-0.23 m/s depending on the noise seed alone, and which the LCM runs on
-/// this shared 2-core machine missed in about half the runs (0.5-1.1 m/s: the robot, on its
-/// feet, still drifting 1.5 s after landing), so it is printed, not asserted.
+/// runs meet with 0.006-0.23 m/s depending on the noise seed alone, and which LCM runs on a
+/// shared 2-core machine missed at 0.5-0.9 m/s (the robot on its feet, still drifting 1.5 s
+/// after landing) when run at half real time or next to the other tests' simulations; at real
+/// time and serialized they met it (0.02-0.18 m/s). Printed, not asserted.
 ///
 /// The landing point is no tighter a criterion than the task itself makes it: in-process, the
 /// feet land 13-285 mm from the reference's final point depending on the seed of the task's
