@@ -11,16 +11,22 @@
 //! | [`convert`] | decoded dairlib `lcmt_saved_traj` JSON → the format (`ctl convert-trajectory`) |
 //! | [`spline`] | piecewise cubic Hermite splines, first-order holds |
 //! | [`trajectory`] | a loaded trajectory: modes, lookup by time and name, maps to a model's order, floating-base orientation and ω |
+//! | [`command`] | operator command schedules (velocity, yaw rate) for the running controller |
+//! | [`raibert`] | the Raibert footstep law of the running controller, Diss. (4.21) |
+//! | [`swing_foot`] | the running swing-foot quadratic with swing-leg retraction, Diss. 4.6.2 |
 //! | [`gait`] | the five-link biped's periodic gait: joint targets, stance leg, nominal impacts |
 //!
 //! Conventions as in the crate root: coordinates by name (`base_qw .. base_z`,
 //! `base_wx .. base_vz`, joints by URDF name, velocities `<joint>dot`), SI units, floating-base
 //! angular velocity in the world frame.
 
+pub mod command;
 pub mod convert;
 pub mod format;
 pub mod gait;
+pub mod raibert;
 pub mod spline;
+pub mod swing_foot;
 pub mod trajectory;
 
 pub use format::TrajectoryFile;

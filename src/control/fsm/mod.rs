@@ -19,8 +19,13 @@
 //! that keeps the current phase and takes the tick's [`Event`]s, so event-based transitions
 //! (early or late touchdown, Diss. 4.6) can be added without changing callers. Nothing
 //! allocates after construction.
+//!
+//! [`running`]: the running gait's machine {LS, LF, RS, RF} with stance and flight durations
+//! recomputed at every switch (Diss. 4.6.2-4.6.3).
 
 use serde::{Deserialize, Serialize};
+
+pub mod running;
 
 #[cfg(test)]
 mod tests;
