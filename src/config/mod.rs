@@ -52,7 +52,8 @@ pub use sweep::{
 };
 pub use task::{
     ContactLawKind, ControllerConfig, ControllerKind, InitialNoise, InitialState, JointPdConfig,
-    LoadedTask, ObjectShape, OscControllerConfig, OscStateConfig, Perturbation, SimSettings,
+    CommandKnotConfig, LoadedTask, ObjectShape, OscControllerConfig, OscStateConfig, Perturbation,
+    RunControllerConfig, SimSettings,
     SuccessConfig, TaskConfig, WorldBox, WorldConfig, WorldObject,
     DEFAULT_HUNT_CROSSLEY_DISSIPATION,
 };

@@ -422,6 +422,63 @@ pub struct OscControllerConfig {
     /// all of `objectives` and `contacts`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub states: BTreeMap<String, OscStateConfig>,
+    /// The running controller's settings (`reference = "run"`, Diss. 4.6).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunControllerConfig>,
+}
+
+/// `[controller.osc.run]`: the running controller's commands and the choices the dissertation
+/// leaves open (Diss. 4.6; the gait parameters are the gains file's `[gait]`, Table 4.8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunControllerConfig {
+    /// FSM state at t = 0: `"ls"`, `"lf"`, `"rs"` or `"rf"` (default `"rf"`: in the air, the
+    /// left foot about to land).
+    #[serde(default = "default_run_start")]
+    pub start_state: String,
+    /// Duration of the start state, s, > 0 (default: its nominal duration).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_duration: Option<f64>,
+    /// Command schedule: knots `{ t, vx, vy, yaw_rate }` (pelvis yaw frame, m/s, rad/s),
+    /// piecewise linear, held outside; two knots at one time make a step. At least one.
+    pub command: Vec<CommandKnotConfig>,
+    /// Swing-foot waypoint fraction f of `y_ft,1 = y_ft,0 + f (y_ft,2 - y_ft,0) + [0, 0, d]`
+    /// (Diss. 4.6.2 prints 0.8; 0.85, the default, gives swing-leg retraction), in (0, 1].
+    #[serde(default = "default_waypoint_fraction")]
+    pub swing_waypoint_fraction: f64,
+    /// Sign of the L_SLIP derivative term: `"damping"` (default, `K_d (0 - ydot)`, the OSC's
+    /// law (3.17)) or `"as_printed"` (`+K_d ydot` as eq. (4.20) is printed: energy injection).
+    #[serde(default = "default_slip_damping")]
+    pub slip_derivative: String,
+}
+
+/// One knot of `[controller.osc.run].command`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandKnotConfig {
+    /// Time, s.
+    pub t: f64,
+    /// Desired forward velocity, m/s.
+    #[serde(default)]
+    pub vx: f64,
+    /// Desired lateral velocity, m/s.
+    #[serde(default)]
+    pub vy: f64,
+    /// Desired yaw rate, rad/s.
+    #[serde(default)]
+    pub yaw_rate: f64,
+}
+
+fn default_run_start() -> String {
+    "rf".into()
+}
+
+fn default_waypoint_fraction() -> f64 {
+    0.85
+}
+
+fn default_slip_damping() -> String {
+    "damping".into()
 }
 
 /// Objectives and contacts active in one FSM state (Diss. 3.3.3, Fig. 4.9).
@@ -957,6 +1014,64 @@ fn check_success(sc: &SuccessConfig, robot: &RobotConfig, c: &mut Checker) {
     c.finite(p.join("from"), sc.from);
 }
 
+fn check_run(run: Option<&RunControllerConfig>, p: &KeyPath, c: &mut Checker) {
+    let Some(run) = run else {
+        c.value(
+            p.join("reference"),
+            "reference = \"run\" needs a [controller.osc.run] section",
+            "[controller.osc.run] with command = [{ t = 0.0, vx = 1.0 }]",
+        );
+        return;
+    };
+    let rp = p.join("run");
+    if !["ls", "lf", "rs", "rf"].contains(&run.start_state.as_str()) {
+        c.value(
+            rp.join("start_state"),
+            format!("unknown state `{}`", run.start_state),
+            "\"ls\", \"lf\", \"rs\" or \"rf\"",
+        );
+    }
+    if !["damping", "as_printed"].contains(&run.slip_derivative.as_str()) {
+        c.value(
+            rp.join("slip_derivative"),
+            format!("unknown value `{}`", run.slip_derivative),
+            "\"damping\" or \"as_printed\"",
+        );
+    }
+    if let Some(d) = run.start_duration {
+        c.positive(rp.join("start_duration"), d);
+    }
+    let f = run.swing_waypoint_fraction;
+    if !(f > 0.0 && f <= 1.0) {
+        c.value(
+            rp.join("swing_waypoint_fraction"),
+            format!("swing_waypoint_fraction = {f}"),
+            "in (0, 1]",
+        );
+    }
+    if run.command.is_empty() {
+        c.value(
+            rp.join("command"),
+            "the command schedule is empty",
+            "at least one knot { t, vx, vy, yaw_rate }",
+        );
+    }
+    for (i, k) in run.command.iter().enumerate() {
+        let kp = rp.join("command").join(i);
+        c.finite(kp.join("t"), k.t);
+        c.finite(kp.join("vx"), k.vx);
+        c.finite(kp.join("vy"), k.vy);
+        c.finite(kp.join("yaw_rate"), k.yaw_rate);
+        if i > 0 && k.t < run.command[i - 1].t {
+            c.value(
+                kp.join("t"),
+                format!("t = {} is before the previous knot's {}", k.t, run.command[i - 1].t),
+                "knot times in non-decreasing order",
+            );
+        }
+    }
+}
+
 fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checker) {
     if let Some(osc) = &ctrl.osc {
         let p = kp!["controller", "osc"];
@@ -980,14 +1095,17 @@ fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checke
                 ),
             );
         }
-        if !["hold", "gait", "jump"].contains(&osc.reference.as_str()) {
+        if !["hold", "gait", "jump", "run"].contains(&osc.reference.as_str()) {
             c.value(
                 p.join("reference"),
                 format!("unknown reference `{}`", osc.reference),
-                "\"hold\", \"gait\" or \"jump\"",
+                "\"hold\", \"gait\", \"jump\" or \"run\"",
             );
         }
-        if osc.reference != "hold" && osc.trajectory.is_none() {
+        if osc.reference == "run" {
+            check_run(osc.run.as_ref(), &p, c);
+        }
+        if !["hold", "run"].contains(&osc.reference.as_str()) && osc.trajectory.is_none() {
             c.value(
                 p.join("reference"),
                 format!(

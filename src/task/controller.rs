@@ -120,6 +120,10 @@ pub fn build_with_start(
             let start = super::jump::initial_state(&j, q_names, v_names);
             Ok((Box::new(j), Some(start)))
         }
+        "run" => {
+            let r = super::running::build(task, q_names, v_names, &actuators)?;
+            Ok((Box::new(r), None))
+        }
         "gait" => {
             let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
             let w = super::walk::build(task, q_names, v_names, &names)?;

@@ -13,6 +13,7 @@ pub mod jump;
 pub mod logging;
 pub mod osc;
 pub mod run;
+pub mod running;
 pub mod walk;
 
 use crate::config::{self, ContactLawKind, LoadedTask, ObjectShape, RobotConfig, WorldConfig};

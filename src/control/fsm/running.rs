@@ -280,6 +280,20 @@ impl RunningFsm {
         })
     }
 
+    /// Sets the duration of the start state (e.g. a longer first flight when starting in the
+    /// air); `d` must be finite and positive.
+    pub fn set_first_duration(&mut self, d: f64) -> Result<(), RunFsmError> {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(RunFsmError::Bad {
+                what: "start_duration",
+                value: d,
+                expected: "finite, > 0",
+            });
+        }
+        self.phase.leaves_at = self.phase.entered_at + d;
+        Ok(())
+    }
+
     /// The timing parameters.
     pub fn timing(&self) -> &RunTiming {
         &self.timing
@@ -520,7 +534,12 @@ mod tests {
         let mut t = timing();
         t.stance_variance = 1.0;
         assert!(RunningFsm::new(t, RunState::LeftStance, 0.0).is_err());
-        assert!(RunningFsm::new(timing(), RunState::RightFlight, 0.0).is_ok());
+        let mut f = RunningFsm::new(timing(), RunState::RightFlight, 0.0).unwrap();
+        assert!(f.set_first_duration(-1.0).is_err());
+        f.set_first_duration(0.15).unwrap();
+        assert!((f.next_touchdown() - 0.15).abs() < 1e-12);
+        assert_eq!(f.advance(0.149, &at_rest(0.85)).state, RunState::RightFlight);
+        assert_eq!(f.advance(0.15, &at_rest(0.85)).state, RunState::LeftStance);
     }
 
     #[test]
