@@ -35,7 +35,10 @@
 //! in the yaw frame, hip yaw, toe: the quantities of Table 4.4), averaged as absolute values;
 //! achieved vs commanded forward speed (mean over the run after the first stride, and a 10 Hz
 //! series of the stride-averaged pelvis speed for the Fig. 4.15 analogue); stance and flight
-//! durations; time with a knee motor command at its torque bound; OSC tick times.
+//! durations; time with a knee motor command at its torque bound; OSC tick times. All of them
+//! stop at `fall_time`, the first tick with the pelvis less than the task's
+//! `[success].min_base_height` (default 0.5 m) above the lower toe frame or tilted more than
+//! 45 deg, so that a fallen robot's flailing does not enter the averages.
 
 use super::controller::Controller;
 use super::osc::time_stats;
@@ -118,6 +121,8 @@ pub struct RunController {
     q: DVector<f64>,
     v: DVector<f64>,
     input: TickInput,
+    /// No references (the kinematics-only update at the start of a tick).
+    empty: TickInput,
     impact: ImpactInvariant,
     mode: ImpactMode,
     window: f64,
@@ -141,6 +146,10 @@ pub struct RunController {
     flight_durations: Vec<f64>,
     /// (t, commanded vx, measured vx in the yaw frame) every tick.
     speeds: Vec<(f64, f64, f64)>,
+    /// First time the pelvis was less than `fall_height` above the lower toe frame, or tilted
+    /// more than 45 deg (metrics stop there).
+    fall_time: Option<f64>,
+    fall_height: f64,
     failures: u64,
     tick_times: Vec<f64>,
     qp: OscQpSolver,
@@ -373,6 +382,7 @@ pub fn build(
             contacts_active: vec![false; nc],
             lambda_des: vec![],
         },
+        empty: TickInput::default(),
         impact,
         mode,
         window,
@@ -394,6 +404,12 @@ pub fn build(
         stance_durations: Vec::new(),
         flight_durations: Vec::new(),
         speeds: Vec::new(),
+        fall_time: None,
+        fall_height: task
+            .task
+            .success
+            .as_ref()
+            .map_or(0.5, |c| c.min_base_height),
         failures: 0,
         tick_times: Vec::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
@@ -481,12 +497,18 @@ impl RunController {
     fn tick_inner(&mut self, obs: &Observation) {
         let t = obs.t;
         self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
-        // Kinematics at the measured state (objective evaluation follows below).
-        let none = TickInput::default();
-        self.osc.update(&self.q, &self.v, &none);
+        // Kinematics and dynamics at the measured state (objectives evaluated below, once
+        // their references are known).
+        self.osc.update(&self.q, &self.v, &self.empty);
         let r = self.yaw();
         let measure = self.pelvis_measure();
         let phase = self.fsm.advance(t, &measure);
+        if self.fall_time.is_none()
+            && (measure.height_above_foot[0].max(measure.height_above_foot[1]) < self.fall_height
+                || self.osc.data().r_wb[self.pelvis_body][(2, 2)] < std::f64::consts::FRAC_1_SQRT_2)
+        {
+            self.fall_time = Some(t);
+        }
         let state = phase.state;
 
         if self.first {
@@ -508,16 +530,20 @@ impl RunController {
             let leg = state.leg();
             if state.is_stance() {
                 // Touchdown of `leg`: its last errors, L_SLIP measured from it.
-                self.touchdown_errors
-                    .push((phase.entered_at, leg, self.last_err[leg]));
+                if self.fall_time.is_none() {
+                    self.touchdown_errors
+                        .push((phase.entered_at, leg, self.last_err[leg]));
+                }
                 if let ObjectiveKind::Translational { relative_to, .. } =
                     &mut self.osc.objectives[self.roles.pelvis].kind
                 {
                     relative_to.clear();
                     relative_to.push(self.toe_origin[leg]);
                 }
-                self.stance_durations
-                    .push(phase.leaves_at - phase.entered_at);
+                if self.fall_time.is_none() {
+                    self.stance_durations
+                        .push(phase.leaves_at - phase.entered_at);
+                }
             } else {
                 // Liftoff of `leg`: its swing starts here.
                 let (t0, tf) = self.fsm.swing_interval(leg);
@@ -528,8 +554,10 @@ impl RunController {
                     clearance: self.clearance,
                     fraction: self.fraction,
                 };
-                self.flight_durations
-                    .push(phase.leaves_at - phase.entered_at);
+                if self.fall_time.is_none() {
+                    self.flight_durations
+                        .push(phase.leaves_at - phase.entered_at);
+                }
             }
         }
         if self.first {
@@ -547,7 +575,9 @@ impl RunController {
         // Commands in the yaw frame.
         let (vx_des, vy_des, yaw_rate) = self.command.at(t);
         let v_yaw = r.transpose() * Vector3::new(self.v[3], self.v[4], self.v[5]);
-        self.speeds.push((t, vx_des, v_yaw.x));
+        if self.fall_time.is_none() {
+            self.speeds.push((t, vx_des, v_yaw.x));
+        }
         let v2 = Vector2::new(v_yaw.x, v_yaw.y);
         let vd = Vector2::new(vx_des, vy_des);
 
@@ -611,24 +641,8 @@ impl RunController {
         for (i, a) in self.input.contacts_active.iter_mut().enumerate() {
             *a = stance_leg.is_some_and(|leg| self.foot_contacts[leg].contains(&i));
         }
-        self.osc.update(&self.q, &self.v, &self.input);
+        self.osc.evaluate(&self.q, &self.v, &self.input);
 
-        if std::env::var_os("RUN_DEBUG").is_some() && (t * 1000.0).round() as i64 % 20 == 0 {
-            let ev = self.osc.evaluations();
-            for leg in 0..2 {
-                if let Some(rf) = &self.input.references[ro.foot[leg]] {
-                    eprintln!(
-                        "t {t:.3} {:?} leg {leg} y {:?} ref {:?} yd {:?} refd {:?} w {:.2}",
-                        state,
-                        ev[ro.foot[leg]].y.as_slice(),
-                        rf.y.as_slice(),
-                        ev[ro.foot[leg]].ydot.as_slice(),
-                        rf.ydot.as_slice(),
-                        self.input.weight_scale[ro.foot[leg]]
-                    );
-                }
-            }
-        }
         // Errors of the swinging feet (for the touchdown metrics).
         for leg in 0..2 {
             if stance_leg == Some(leg) {
@@ -717,21 +731,10 @@ impl RunController {
             }
             Err(_) => self.failures += 1,
         }
-        if std::env::var_os("RUN_DEBUG").is_some() && (t * 1000.0).round() as i64 % 20 == 0 {
-            for (k, o) in self.osc.objectives.iter().enumerate() {
-                let Some(rf) = &self.input.references[k] else { continue };
-                let ev = &self.osc.evaluations()[k];
-                let yaw = o.yaw_frame.map(|b| yaw_rotation(self.osc.data(), b));
-                let cmd = o.command(ev, rf, self.input.vel_err[k].as_ref(), 1.0, yaw.as_ref());
-                let acc = &ev.j * &self.osc.vdot + &ev.jdot_v;
-                eprintln!("  {} cmd {:?} acc {:?} err {:?}", o.name, cmd.as_slice(), acc.as_slice(), ev.err.as_slice());
-            }
-            eprintln!("  u {:?}", self.osc.torques().as_slice());
-        }
         if let Some((l, rk)) = self.knees {
             let (lo, hi) = self.knee_bounds;
             let sat = |x: f64| x >= SATURATED * hi || x <= SATURATED * lo;
-            if sat(self.u[l]) || sat(self.u[rk]) {
+            if self.fall_time.is_none() && (sat(self.u[l]) || sat(self.u[rk])) {
                 self.knee_saturated_time += self.dt_tick;
             }
         }
@@ -824,7 +827,12 @@ impl Controller for RunController {
             "impact_mode": format!("{:?}", self.mode),
             "impact_window": self.window,
             "touchdowns": self.fsm.touchdowns(),
+            "fall_time": self.fall_time,
+            "metrics_until": self.fall_time.unwrap_or(self.speeds.last().map_or(0.0, |s| s.0)),
             "touchdown_errors": self.touchdown_summary(from),
+            "touchdown_list": self.touchdown_errors.iter().map(|(t, leg, e)| {
+                serde_json::json!([t, leg, e.foot[0], e.foot[1], e.foot[2], e.hip_yaw, e.toe])
+            }).collect::<Vec<_>>(),
             "commanded_speed_mean": cmd,
             "achieved_speed_mean": got,
             "speed_from": from,

@@ -163,6 +163,13 @@ impl Osc {
         model::kinematics::forward_velocity(m, &mut self.data, q, v);
         model::crba::crba_at(m, &mut self.data);
         model::rnea::rnea_at(m, &mut self.data, v, None, true);
+        self.evaluate(q, v, input);
+    }
+
+    /// Evaluates every objective that has a reference at the state of the last
+    /// [`Osc::update`] (for callers that need the kinematics before choosing the references).
+    pub fn evaluate(&mut self, q: &DVector<f64>, v: &DVector<f64>, input: &TickInput) {
+        let m = &self.model;
         for (k, o) in self.objectives.iter().enumerate() {
             if let Some(Some(r)) = input.references.get(k) {
                 o.evaluate(
