@@ -11,7 +11,9 @@ use std::path::Path;
 use std::time::Duration;
 
 fn one_second(task: &str, sets: &[(&str, &str)]) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks").join(task);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tasks")
+        .join(task);
     let sets: Vec<(String, String)> = sets
         .iter()
         .map(|(a, b)| (a.to_string(), b.to_string()))

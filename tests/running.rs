@@ -46,18 +46,42 @@ fn hops_into_the_running_cycle_without_falling() {
     let c = s.controller.expect("controller report");
     let td = num(&c, &["touchdowns"]);
     assert!(td >= 3.0, "only {td} touchdowns in 1.6 s");
-    let (st_min, st_max) = (num(&c, &["stance_duration", "min"]), num(&c, &["stance_duration", "max"]));
-    assert!(st_min >= 0.24 - 1e-9 && st_max <= 0.36 + 1e-9, "stance {st_min}..{st_max}");
-    let (fl_min, fl_max) = (num(&c, &["flight_duration", "min"]), num(&c, &["flight_duration", "max"]));
-    assert!(fl_min >= 0.081 - 1e-9 && fl_max <= 0.099 + 1e-9, "flight {fl_min}..{fl_max}");
+    let (st_min, st_max) = (
+        num(&c, &["stance_duration", "min"]),
+        num(&c, &["stance_duration", "max"]),
+    );
+    assert!(
+        st_min >= 0.24 - 1e-9 && st_max <= 0.36 + 1e-9,
+        "stance {st_min}..{st_max}"
+    );
+    let (fl_min, fl_max) = (
+        num(&c, &["flight_duration", "min"]),
+        num(&c, &["flight_duration", "max"]),
+    );
+    assert!(
+        fl_min >= 0.081 - 1e-9 && fl_max <= 0.099 + 1e-9,
+        "flight {fl_min}..{fl_max}"
+    );
     assert_eq!(num(&c, &["qp_failures"]), 0.0);
     // The swing feet reach their targets: a controller that tracked nothing (or in the wrong
     // frame) would leave the foot tens of centimetres off.
     let e = |k: &str| num(&c, &["touchdown_errors", k]);
     assert!(e("count") >= 1.0);
-    assert!(e("foot_forward_m") < 0.10, "forward {}", e("foot_forward_m"));
-    assert!(e("foot_lateral_m") < 0.10, "lateral {}", e("foot_lateral_m"));
-    assert!(e("foot_vertical_m") < 0.15, "vertical {}", e("foot_vertical_m"));
+    assert!(
+        e("foot_forward_m") < 0.10,
+        "forward {}",
+        e("foot_forward_m")
+    );
+    assert!(
+        e("foot_lateral_m") < 0.10,
+        "lateral {}",
+        e("foot_lateral_m")
+    );
+    assert!(
+        e("foot_vertical_m") < 0.15,
+        "vertical {}",
+        e("foot_vertical_m")
+    );
     // The robot really left the ground at least once.
     let f = s.flight.expect("a flight phase");
     assert!(f.liftoff > 0.0);

@@ -51,11 +51,10 @@ pub use sweep::{
     SweepLog, SweepParameter,
 };
 pub use task::{
-    ContactLawKind, ControllerConfig, ControllerKind, InitialNoise, InitialState, JointPdConfig,
-    CommandKnotConfig, LoadedTask, ObjectShape, OscControllerConfig, OscStateConfig, Perturbation,
-    RunControllerConfig, SimSettings,
-    SuccessConfig, TaskConfig, WorldBox, WorldConfig, WorldObject,
-    DEFAULT_HUNT_CROSSLEY_DISSIPATION,
+    CommandKnotConfig, ContactLawKind, ControllerConfig, ControllerKind, InitialNoise,
+    InitialState, JointPdConfig, LoadedTask, ObjectShape, OscControllerConfig, OscStateConfig,
+    Perturbation, RunControllerConfig, SimSettings, SuccessConfig, TaskConfig, WorldBox,
+    WorldConfig, WorldObject, DEFAULT_HUNT_CROSSLEY_DISSIPATION,
 };
 pub use validate::{validate_path, validate_paths, FileReport, Report};
 pub use values::{Diag, PerJoint};

@@ -1065,7 +1065,11 @@ fn check_run(run: Option<&RunControllerConfig>, p: &KeyPath, c: &mut Checker) {
         if i > 0 && k.t < run.command[i - 1].t {
             c.value(
                 kp.join("t"),
-                format!("t = {} is before the previous knot's {}", k.t, run.command[i - 1].t),
+                format!(
+                    "t = {} is before the previous knot's {}",
+                    k.t,
+                    run.command[i - 1].t
+                ),
                 "knot times in non-decreasing order",
             );
         }

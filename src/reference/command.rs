@@ -54,7 +54,11 @@ impl CommandSchedule {
             if i > 0 && k.t < knots[i - 1].t {
                 return Err(CommandError::Bad {
                     index: i,
-                    what: format!("t = {} is before the previous knot's {}", k.t, knots[i - 1].t),
+                    what: format!(
+                        "t = {} is before the previous knot's {}",
+                        k.t,
+                        knots[i - 1].t
+                    ),
                 });
             }
         }
@@ -77,7 +81,11 @@ impl CommandSchedule {
         let (a, b) = (&k[i], &k[i + 1]);
         let s = (t - a.t) / (b.t - a.t);
         let lerp = |x: f64, y: f64| x + s * (y - x);
-        (lerp(a.vx, b.vx), lerp(a.vy, b.vy), lerp(a.yaw_rate, b.yaw_rate))
+        (
+            lerp(a.vx, b.vx),
+            lerp(a.vy, b.vy),
+            lerp(a.yaw_rate, b.yaw_rate),
+        )
     }
 }
 
@@ -100,16 +108,15 @@ mod tests {
         assert_eq!(c.at(-1.0).0, 1.0);
         assert_eq!(c.at(7.0).0, 1.0);
         // Ramp up 0 -> 2 over 2..6 s, down to 0 at 10 s.
-        let c = CommandSchedule::new(vec![knot(2.0, 0.0), knot(6.0, 2.0), knot(10.0, 0.0)])
-            .unwrap();
+        let c =
+            CommandSchedule::new(vec![knot(2.0, 0.0), knot(6.0, 2.0), knot(10.0, 0.0)]).unwrap();
         assert_eq!(c.at(1.0).0, 0.0);
         assert!((c.at(3.0).0 - 0.5).abs() < 1e-12);
         assert!((c.at(3.0).2 - 0.05).abs() < 1e-12);
         assert!((c.at(8.0).0 - 1.0).abs() < 1e-12);
         assert_eq!(c.at(12.0).0, 0.0);
         // Step at 5 s.
-        let c = CommandSchedule::new(vec![knot(0.0, 0.5), knot(5.0, 0.5), knot(5.0, 1.5)])
-            .unwrap();
+        let c = CommandSchedule::new(vec![knot(0.0, 0.5), knot(5.0, 0.5), knot(5.0, 1.5)]).unwrap();
         assert_eq!(c.at(4.999).0, 0.5);
         assert_eq!(c.at(5.0).0, 1.5);
         assert_eq!(c.at(9.0).0, 1.5);

@@ -159,7 +159,11 @@ mod tests {
         // The printed 0.8: still moving forward at touchdown, never past the target.
         let s = swing(0.8);
         let end = s.eval(&target, 1.48 - 1e-9);
-        assert!((end.ydot.x - 0.4 / 6.0 / 0.48).abs() < 1e-6, "{}", end.ydot.x);
+        assert!(
+            (end.ydot.x - 0.4 / 6.0 / 0.48).abs() < 1e-6,
+            "{}",
+            end.ydot.x
+        );
         let peak = (0..480)
             .map(|k| s.eval(&target, 1.0 + k as f64 * 1e-3).y.x)
             .fold(f64::MIN, f64::max);

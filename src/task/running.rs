@@ -33,7 +33,8 @@
 //! Metrics (`summary.json` → `controller`): per touchdown of a foot (FSM stance entry), the
 //! errors of that foot's objectives on the last tick before it (foot forward / lateral / vertical
 //! in the yaw frame, hip yaw, toe: the quantities of Table 4.4), averaged as absolute values;
-//! achieved vs commanded forward speed (mean over the run after the first stride, and a 10 Hz
+//! achieved vs commanded forward speed and yaw rate (means over the run after the first stride;
+//! for the speed also a 10 Hz
 //! series of the stride-averaged pelvis speed for the Fig. 4.15 analogue); stance and flight
 //! durations; time with a knee motor command at its torque bound; OSC tick times. All of them
 //! stop at `fall_time`, the first tick with the pelvis less than the task's
@@ -144,8 +145,9 @@ pub struct RunController {
     touchdown_errors: Vec<(f64, usize, TouchdownError)>,
     stance_durations: Vec<f64>,
     flight_durations: Vec<f64>,
-    /// (t, commanded vx, measured vx in the yaw frame) every tick.
-    speeds: Vec<(f64, f64, f64)>,
+    /// (t, commanded vx, measured vx in the yaw frame, commanded yaw rate, measured yaw rate)
+    /// every tick.
+    speeds: Vec<(f64, f64, f64, f64, f64)>,
     /// First time the pelvis was less than `fall_height` above the lower toe frame, or tilted
     /// more than 45 deg (metrics stop there).
     fall_time: Option<f64>,
@@ -169,9 +171,13 @@ pub fn build(
         .run
         .as_ref()
         .ok_or_else(|| setup("reference = \"run\" needs [controller.osc.run]".into()))?;
-    let gait = task.gains.as_ref().and_then(|x| x.gait.as_ref()).ok_or_else(|| {
-        setup("the running controller needs the gains file's [gait] (Table 4.8)".into())
-    })?;
+    let gait = task
+        .gains
+        .as_ref()
+        .and_then(|x| x.gait.as_ref())
+        .ok_or_else(|| {
+            setup("the running controller needs the gains file's [gait] (Table 4.8)".into())
+        })?;
     if !cfg.states.is_empty() {
         return Err(setup(
             "reference = \"run\": the active objectives per state are those of Diss. Fig. 4.14; \
@@ -211,7 +217,9 @@ pub fn build(
         objectives[roles.pelvis].kind,
         ObjectiveKind::Translational { .. }
     ) {
-        return Err(setup("objective `pelvis_position` must be translational".into()));
+        return Err(setup(
+            "objective `pelvis_position` must be translational".into(),
+        ));
     }
     let pelvis_frame = m.frame_id("pelvis").map_err(merr)?;
     let pelvis_body = m.frames[pelvis_frame]
@@ -273,7 +281,8 @@ pub fn build(
         .ok_or_else(|| setup(format!("unknown start_state `{}`", run.start_state)))?;
     let mut fsm = RunningFsm::new(timing, start, 0.0).map_err(|e| setup(e.to_string()))?;
     if let Some(d) = run.start_duration {
-        fsm.set_first_duration(d).map_err(|e| setup(e.to_string()))?;
+        fsm.set_first_duration(d)
+            .map_err(|e| setup(e.to_string()))?;
     }
     let command = CommandSchedule::new(
         run.command
@@ -521,7 +530,11 @@ impl RunController {
                         t0: t,
                         tf,
                         start: self.foot_in_yaw(leg, &r),
-                        clearance: if state.is_stance() { self.clearance } else { 0.0 },
+                        clearance: if state.is_stance() {
+                            self.clearance
+                        } else {
+                            0.0
+                        },
                         fraction: self.fraction,
                     };
                 }
@@ -576,7 +589,7 @@ impl RunController {
         let (vx_des, vy_des, yaw_rate) = self.command.at(t);
         let v_yaw = r.transpose() * Vector3::new(self.v[3], self.v[4], self.v[5]);
         if self.fall_time.is_none() {
-            self.speeds.push((t, vx_des, v_yaw.x));
+            self.speeds.push((t, vx_des, v_yaw.x, yaw_rate, self.v[2]));
         }
         let v2 = Vector2::new(v_yaw.x, v_yaw.y);
         let vd = Vector2::new(vx_des, vy_des);
@@ -634,9 +647,19 @@ impl RunController {
             let prog = ((t - s.t0) / (s.tf - s.t0)).clamp(0.0, 1.0);
             self.input.weight_scale[ro.foot[leg]] =
                 FOOT_WEIGHT_RAMP.0 + (FOOT_WEIGHT_RAMP.1 - FOOT_WEIGHT_RAMP.0) * prog;
-            set_ref(&mut self.input.references[ro.hip_yaw[leg]], &[0.0], &[0.0], &[0.0]);
+            set_ref(
+                &mut self.input.references[ro.hip_yaw[leg]],
+                &[0.0],
+                &[0.0],
+                &[0.0],
+            );
             let phi = self.level_toe(leg);
-            set_ref(&mut self.input.references[ro.toe[leg]], &[phi], &[0.0], &[0.0]);
+            set_ref(
+                &mut self.input.references[ro.toe[leg]],
+                &[phi],
+                &[0.0],
+                &[0.0],
+            );
         }
         for (i, a) in self.input.contacts_active.iter_mut().enumerate() {
             *a = stance_leg.is_some_and(|leg| self.foot_contacts[leg].contains(&i));
@@ -749,7 +772,8 @@ impl RunController {
             .map(|(_, _, e)| e)
             .collect();
         let n = sel.len().max(1) as f64;
-        let mean = |f: &dyn Fn(&TouchdownError) -> f64| sel.iter().map(|e| f(e).abs()).sum::<f64>() / n;
+        let mean =
+            |f: &dyn Fn(&TouchdownError) -> f64| sel.iter().map(|e| f(e).abs()).sum::<f64>() / n;
         serde_json::json!({
             "count": sel.len(),
             "foot_forward_m": mean(&|e| e.foot[0]),
@@ -760,14 +784,16 @@ impl RunController {
         })
     }
 
-    /// Mean commanded and achieved forward speed over ticks with `t >= from`.
-    fn speed_summary(&self, from: f64) -> (f64, f64) {
+    /// Mean commanded and achieved forward speed and yaw rate over ticks with `t >= from`.
+    fn speed_summary(&self, from: f64) -> [f64; 4] {
         let sel: Vec<_> = self.speeds.iter().filter(|s| s.0 >= from).collect();
         let n = sel.len().max(1) as f64;
-        (
+        [
             sel.iter().map(|s| s.1).sum::<f64>() / n,
             sel.iter().map(|s| s.2).sum::<f64>() / n,
-        )
+            sel.iter().map(|s| s.3).sum::<f64>() / n,
+            sel.iter().map(|s| s.4).sum::<f64>() / n,
+        ]
     }
 
     /// The speed series for the Fig. 4.15 analogue: every 0.1 s, the command and the pelvis
@@ -822,7 +848,7 @@ impl Controller for RunController {
     fn report(&self) -> Option<serde_json::Value> {
         // Skip the first stride (the start from the initial pose).
         let from = 2.0 * (self.fsm.timing().stance + self.fsm.timing().flight);
-        let (cmd, got) = self.speed_summary(from);
+        let [cmd, got, yaw_cmd, yaw_got] = self.speed_summary(from);
         Some(serde_json::json!({
             "impact_mode": format!("{:?}", self.mode),
             "impact_window": self.window,
@@ -835,6 +861,8 @@ impl Controller for RunController {
             }).collect::<Vec<_>>(),
             "commanded_speed_mean": cmd,
             "achieved_speed_mean": got,
+            "commanded_yaw_rate_mean": yaw_cmd,
+            "achieved_yaw_rate_mean": yaw_got,
             "speed_from": from,
             "speed_series": self.speed_series(),
             "stance_duration": stats(&self.stance_durations),

@@ -249,7 +249,7 @@ impl RunningFsm {
         var("flight_duration_variance", timing.flight_variance)?;
         // Each leg lifted off at the nominal time before t0 its swing began.
         let mut liftoff = [t0; 2];
-        for leg in 0..2 {
+        for (leg, lift) in liftoff.iter_mut().enumerate() {
             let mut s = start;
             let mut back = 0.0;
             // Walk back to the entry of the flight state that starts this leg's swing.
@@ -263,7 +263,7 @@ impl RunningFsm {
                     break;
                 }
             }
-            liftoff[leg] = if start == s { t0 } else { t0 - back };
+            *lift = if start == s { t0 } else { t0 - back };
         }
         Ok(Self {
             timing,
@@ -321,8 +321,7 @@ impl RunningFsm {
             let d = if next.is_stance() {
                 self.touchdowns += 1;
                 self.last_touchdown = Some(at);
-                self.timing
-                    .stance_duration(m.height_above_foot[next.leg()])
+                self.timing.stance_duration(m.height_above_foot[next.leg()])
             } else {
                 self.liftoff[next.leg()] = at;
                 self.timing
@@ -538,7 +537,10 @@ mod tests {
         assert!(f.set_first_duration(-1.0).is_err());
         f.set_first_duration(0.15).unwrap();
         assert!((f.next_touchdown() - 0.15).abs() < 1e-12);
-        assert_eq!(f.advance(0.149, &at_rest(0.85)).state, RunState::RightFlight);
+        assert_eq!(
+            f.advance(0.149, &at_rest(0.85)).state,
+            RunState::RightFlight
+        );
         assert_eq!(f.advance(0.15, &at_rest(0.85)).state, RunState::LeftStance);
     }
 
