@@ -10,7 +10,7 @@
 //! `LCS::Simulate`: the knot-0 LCP (F₀, E₀x + H₀u + c₀) solved with Lemke, then the dynamics.
 //! [`Lcs::scaled`] is `scale_lcs` (c3.md §1.9).
 
-use super::lemke::{lemke, LemkeError};
+use super::lemke::{lemke_regularized, LemkeError};
 use super::C3Error;
 use nalgebra::{DMatrix, DVector};
 
@@ -87,14 +87,15 @@ impl LcsKnot {
         &self.A * x + &self.B * u + &self.D * lambda + &self.d
     }
 
-    /// λ solving the LCP (F, E x + H u + c) (Lemke).
+    /// λ solving the LCP (F, E x + H u + c): Lemke, regularised if it fails
+    /// ([`lemke_regularized`]).
     pub fn solve_lcp(
         &self,
         x: &DVector<f64>,
         u: &DVector<f64>,
     ) -> Result<DVector<f64>, LemkeError> {
         let q = &self.E * x + &self.H * u + &self.c;
-        lemke(&self.F, &q)
+        lemke_regularized(&self.F, &q).map(|(z, _)| z)
     }
 }
 

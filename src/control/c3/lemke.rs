@@ -38,10 +38,21 @@ pub enum LemkeError {
         /// Pivots performed.
         pivots: usize,
     },
+    /// The returned point violates w ≥ 0 or w ⊥ z by more than 1e-8 (relative to the data):
+    /// round-off in the tableau on a degenerate problem.
+    #[error("Lemke's method ended with an inaccurate solution (violation {violation:e})")]
+    Inaccurate {
+        /// max(−min w, max min(w_i, z_i)).
+        violation: f64,
+    },
     /// The pivot limit was reached.
     #[error("Lemke's method did not terminate within {0} pivots")]
     MaxPivots(usize),
 }
+
+/// Entries of the entering column below this fraction of its largest are treated as zero in
+/// the ratio test (round-off on degenerate problems, e.g. the tray's redundant contacts).
+const PIVOT_TOLERANCE: f64 = 1e-9;
 
 /// Solves the LCP (M, q) with Lemke's method; returns z.
 pub fn lemke(m: &DMatrix<f64>, q: &DVector<f64>) -> Result<DVector<f64>, LemkeError> {
@@ -91,9 +102,10 @@ pub fn lemke(m: &DMatrix<f64>, q: &DVector<f64>) -> Result<DVector<f64>, LemkeEr
         let entering = complement(leaving, n);
         // Ratio test over rows with a positive entry in the entering column.
         let mut best: Option<usize> = None;
+        let col_tol = tol.max(PIVOT_TOLERANCE * t.column(entering).amax());
         for i in 0..n {
             let a = t[(i, entering)];
-            if a <= tol {
+            if a <= col_tol {
                 continue;
             }
             best = Some(match best {
@@ -131,10 +143,48 @@ pub fn lemke(m: &DMatrix<f64>, q: &DVector<f64>) -> Result<DVector<f64>, LemkeEr
                     z[b - n] = t[(i, rhs)].max(0.0);
                 }
             }
+            // The tableau accumulates round-off; check the answer against the data.
+            let w = m * &z + q;
+            let worst = w.iter().fold(0.0f64, |a, &wi| a.max(-wi));
+            let comp = w.iter().zip(z.iter()).fold(0.0f64, |a, (&wi, &zi)| a.max(wi.min(zi).max(0.0)));
+            if worst > 1e-8 * scale || comp > 1e-8 * scale {
+                return Err(LemkeError::Inaccurate {
+                    violation: worst.max(comp),
+                });
+            }
             return Ok(z);
         }
     }
     Err(LemkeError::MaxPivots(max_pivots))
+}
+
+/// Lemke's method, retried on the regularised LCP (M + εI, q) for ε = 10⁻¹⁶·s, 10⁻¹²·s, …,
+/// 10⁻⁴·s (s = max(1, ‖M‖_max)) when the plain method fails — Drake's
+/// `MobyLcpSolver::SolveLcpLemkeRegularized` strategy, used by the reference's LCS simulation
+/// for LCPs that are not P-matrix problems (Stewart–Trinkle's friction rows, redundant contact
+/// points). Returns z and the ε used (0 for the plain method). A regularised solution solves
+/// the perturbed problem exactly, the original one to O(ε).
+pub fn lemke_regularized(
+    m: &DMatrix<f64>,
+    q: &DVector<f64>,
+) -> Result<(DVector<f64>, f64), LemkeError> {
+    let first = match lemke(m, q) {
+        Ok(z) => return Ok((z, 0.0)),
+        Err(e @ (LemkeError::Dimension { .. } | LemkeError::NonFinite)) => return Err(e),
+        Err(e) => e,
+    };
+    let s = m.amax().max(1.0);
+    let mut mr = m.clone();
+    for exp in [-16, -12, -8, -6, -4] {
+        let eps = 10f64.powi(exp) * s;
+        for i in 0..m.nrows() {
+            mr[(i, i)] = m[(i, i)] + eps;
+        }
+        if let Ok(z) = lemke(&mr, q) {
+            return Ok((z, eps));
+        }
+    }
+    Err(first)
 }
 
 /// The complementary variable of tableau column `v` (w_i ↔ z_i).

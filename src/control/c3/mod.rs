@@ -13,6 +13,10 @@
 //! - [`solver`]: the ADMM (c3.md §2.4–2.7: dual update, ρ scaling of G, early termination
 //!   after the QP step or after the projection), warm starts per sub-problem shifted in time
 //!   (Diss. 5.5.3, c3.md §2.6), and the plan.
+//! - [`lcs_factory`]: an LCS knot from a linearised model and its contacts (c3.md §1.2–1.5:
+//!   semi-implicit Euler, Anitescu or Stewart–Trinkle, Diss. 5.5.2).
+//! - [`tray`], [`contact_geometry`]: the Franka tray MPC model of Diss. §5.4.1 (Fig. 5.4) with
+//!   closed-form contact geometry, and the quaternion target handling of Diss. 5.7.6.
 //! - [`dare`](mod@dare): the DARE for the cartpole's terminal cost (c3.md §5.1).
 //!
 //! Where the dissertation and the reference differ (c3.md §8) this module follows the
@@ -20,19 +24,24 @@
 //! the tray yamls end on the projection), `penalize_input_change` a plain bool (§8.1), state
 //! bounds on knots 1..N−1 only (§8.3), λ₀ pinned when H₀ ≡ 0 (§8.4).
 
+pub mod contact_geometry;
 pub mod dare;
 pub mod lcs;
+pub mod lcs_factory;
 pub mod lemke;
 pub mod projection;
 mod qp_step;
 pub mod solver;
+pub mod tray;
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tray_tests;
 
 pub use dare::dare;
 pub use lcs::{Lcs, LcsKnot};
-pub use lemke::{lemke, LemkeError};
+pub use lemke::{lemke, lemke_regularized, LemkeError};
 pub use projection::{
     project_c3plus, project_miqp_enumerate, KnotProjector, MiqpResult, Projection,
 };
