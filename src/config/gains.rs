@@ -221,6 +221,85 @@ pub struct C3Gains {
     /// End-effector workspace bounds lb <= q_ee <= ub (A_workspace = I).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub workspace: Option<Workspace>,
+    /// Return the final QP's plan (true, Diss. 5.5.1) or take u and λ from the last projection
+    /// (false, dairlib's tray yamls, c3.md §4.2). Not in the tables; default false.
+    #[serde(default)]
+    pub end_on_qp_step: bool,
+    /// Gain k (1/s) of the target tray angular velocity k·(angle-axis orientation error) of
+    /// Diss. 5.7.6 (the dissertation gives no value). None: the target velocity stays zero.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orientation_gain: Option<f64>,
+    /// The MPC model (Diss. §5.4.1, Table 5.2) the LCS is built from.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<TrayLcsModel>,
+}
+
+/// The tray MPC model of Diss. §5.4.1 (Fig. 5.4): end-effector point mass, tray cylinder,
+/// fixed support points and/or wall box. Friction comes from `c3.mu`: `tray_ee` for the
+/// end-effector points, `tray_supports` for the support points, `tray_wall` for the wall.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrayLcsModel {
+    /// End-effector mass, kg (> 0).
+    pub ee_mass: f64,
+    /// Tray mass, kg (> 0).
+    pub tray_mass: f64,
+    /// Tray cylinder radius, m (> 0).
+    pub tray_radius: f64,
+    /// Tray cylinder length (height with the rim), m (> 0).
+    pub tray_length: f64,
+    /// Tray principal inertia [Ixx, Iyy, Izz] about its centre, kg m² (default: the uniform
+    /// cylinder of `tray_mass`, `tray_radius`, `tray_length`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tray_inertia: Option<[f64; 3]>,
+    /// Contact-point centres on the end effector relative to its origin, m.
+    pub ee_points: Vec<[f64; 3]>,
+    /// Support contact-point centres (world), m.
+    #[serde(default)]
+    pub support_points: Vec<[f64; 3]>,
+    /// Radius of the contact-point spheres, m (>= 0).
+    pub point_radius: f64,
+    /// A wall: an axis-aligned box.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall: Option<WallBox>,
+    /// Friction directions per contact (2 → 4 rays, Diss. 5.5.2), >= 2.
+    #[serde(default = "two")]
+    pub friction_directions: u32,
+    /// `anitescu` (default) or `stewart_trinkle`.
+    #[serde(default)]
+    pub contact_model: ContactModelName,
+    /// Gravity, m/s² (> 0).
+    #[serde(default = "gravity")]
+    pub gravity: f64,
+}
+
+fn two() -> u32 {
+    2
+}
+
+fn gravity() -> f64 {
+    9.81
+}
+
+/// An axis-aligned box: centre and full size, m.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallBox {
+    /// Centre (world).
+    pub center: [f64; 3],
+    /// Size along x, y, z (> 0).
+    pub size: [f64; 3],
+}
+
+/// The LCS contact formulation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactModelName {
+    /// Anitescu's pyramid (Diss. 5.5.2).
+    #[default]
+    Anitescu,
+    /// Stewart–Trinkle.
+    StewartTrinkle,
 }
 
 /// Names of the LCS coordinates (positions, velocities, inputs), in LCS order.
@@ -267,6 +346,9 @@ pub struct BlockWeights {
     pub lambda: f64,
     /// Input block weight (w_Gu / w_Uu), >= 0.
     pub u: f64,
+    /// Gap-copy block weight of C3+ (z = [x, λ, u, η]); not in the tables, default `lambda`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eta: Option<f64>,
 }
 
 /// End-effector position bounds, m (Diss. Table 5.3 q_ee,min / q_ee,max).
@@ -617,6 +699,64 @@ fn check_c3(g: &C3Gains, c: &mut Checker) {
         c.non_negative(p.join(key).join("x"), w.x);
         c.non_negative(p.join(key).join("lambda"), w.lambda);
         c.non_negative(p.join(key).join("u"), w.u);
+        if let Some(eta) = w.eta {
+            c.non_negative(p.join(key).join("eta"), eta);
+        }
+    }
+    if let Some(k) = g.orientation_gain {
+        c.non_negative(p.join("orientation_gain"), k);
+    }
+    if let Some(m) = &g.model {
+        let mp = p.join("model");
+        for (key, v) in [
+            ("ee_mass", m.ee_mass),
+            ("tray_mass", m.tray_mass),
+            ("tray_radius", m.tray_radius),
+            ("tray_length", m.tray_length),
+            ("gravity", m.gravity),
+        ] {
+            c.positive(mp.join(key), v);
+        }
+        c.non_negative(mp.join("point_radius"), m.point_radius);
+        if let Some(i) = &m.tray_inertia {
+            for (k, &v) in i.iter().enumerate() {
+                c.positive(mp.join("tray_inertia").join(k), v);
+            }
+        }
+        for (key, pts) in [("ee_points", &m.ee_points), ("support_points", &m.support_points)] {
+            for (k, pt) in pts.iter().enumerate() {
+                c.all_finite(&mp.join(key).join(k), pt);
+            }
+        }
+        if let Some(w) = &m.wall {
+            c.all_finite(&mp.join("wall").join("center"), &w.center);
+            for (k, &v) in w.size.iter().enumerate() {
+                c.positive(mp.join("wall").join("size").join(k), v);
+            }
+        }
+        if m.friction_directions < 2 {
+            c.value(
+                mp.join("friction_directions"),
+                format!("friction_directions = {}", m.friction_directions),
+                "friction_directions >= 2",
+            );
+        }
+        if m.ee_points.is_empty() && m.support_points.is_empty() && m.wall.is_none() {
+            c.value(mp.clone(), "the model has no contacts", "ee_points, support_points or wall");
+        }
+        for (group, used) in [
+            ("tray_ee", !m.ee_points.is_empty()),
+            ("tray_supports", !m.support_points.is_empty()),
+            ("tray_wall", m.wall.is_some()),
+        ] {
+            if used && !g.mu.contains_key(group) {
+                c.value(
+                    p.join("mu"),
+                    format!("no friction coefficient `{group}` for the model's contacts"),
+                    format!("mu = {{ {group} = ... }}"),
+                );
+            }
+        }
     }
 
     // Input bounds.

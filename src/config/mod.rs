@@ -33,8 +33,9 @@ mod values;
 
 pub use error::{ConfigError, ConfigErrors};
 pub use gains::{
-    BlockWeights, C3Gains, GainsConfig, ImpactInvariance, LcsCoordinates, ObjectiveKind, OscGains,
-    OscObjective, RelativeTo, RunningGait, ScaledDiag, Workspace, STANCE_FOOT,
+    BlockWeights, C3Gains, ContactModelName, GainsConfig, ImpactInvariance, LcsCoordinates,
+    ObjectiveKind, OscGains, OscObjective, RelativeTo, RunningGait, ScaledDiag, TrayLcsModel,
+    WallBox, Workspace, STANCE_FOOT,
 };
 pub use lcs::{
     CostMatrix, LcsC3, LcsCost, LcsInitial, LcsMatrices, LcsSuccess, LcsTaskConfig, ProjectionName,

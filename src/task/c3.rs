@@ -10,11 +10,17 @@
 
 use super::run::INTERRUPT;
 use super::TaskError;
-use crate::config::{CostMatrix, LcsTaskConfig, ProjectionName, Rows, TerminalCost};
-use crate::control::c3::{dare, C3Costs, C3Options, Lcs, LcsKnot, Projection, C3};
+use crate::config::{
+    BlockWeights, C3Gains, ContactModelName, CostMatrix, LcsTaskConfig, ProjectionName, Rows,
+    TerminalCost,
+};
+use crate::control::c3::contact_geometry::AaBox;
+use crate::control::c3::lcs_factory::ContactModel;
+use crate::control::c3::tray::TrayModel;
+use crate::control::c3::{dare, C3Costs, C3Options, Lcs, LcsKnot, Projection, TrayMpc, C3};
 use crate::log::message::{NamedValues, NamedValuesLayout};
 use crate::log::recorder::{Recorder, RecorderOptions};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Serialize;
 use std::path::Path;
 use std::sync::atomic::Ordering;
@@ -101,6 +107,7 @@ pub fn build_c3(cfg: &LcsTaskConfig, lcs: &Lcs) -> Result<C3, TaskError> {
         u_max: vec(&o.u_max),
         x_min: vec(&o.x_min),
         x_max: vec(&o.x_max),
+        ..C3Options::default()
     };
     C3::new(lcs.clone(), costs, options).map_err(|e| TaskError::Setup(format!("C3: {e}")))
 }
@@ -387,4 +394,123 @@ pub fn simulate_lcs(cfg: &LcsTaskConfig, dir: Option<&Path>) -> Result<LcsSummar
         s.faults.push(format!("log error: {e}"));
     }
     Ok(s)
+}
+
+/// The tray MPC model of a gains file's `[c3.model]` (Diss. §5.4.1) with the friction of
+/// `c3.mu` (`tray_ee`, `tray_supports`, `tray_wall`).
+pub fn tray_model(g: &C3Gains) -> Result<TrayModel, TaskError> {
+    let m = g
+        .model
+        .as_ref()
+        .ok_or_else(|| TaskError::Setup("gains [c3] has no [c3.model] section".into()))?;
+    let v3 = |p: &[f64; 3]| Vector3::new(p[0], p[1], p[2]);
+    let (mass, r, l) = (m.tray_mass, m.tray_radius, m.tray_length);
+    let uniform = Vector3::new(
+        mass * (3.0 * r * r + l * l) / 12.0,
+        mass * (3.0 * r * r + l * l) / 12.0,
+        mass * r * r / 2.0,
+    );
+    let mu = |k: &str| g.mu.get(k).copied().unwrap_or(0.0);
+    let model = TrayModel {
+        ee_mass: m.ee_mass,
+        tray_mass: mass,
+        tray_inertia: m.tray_inertia.as_ref().map_or(uniform, v3),
+        tray_radius: r,
+        tray_half_length: l / 2.0,
+        ee_points: m.ee_points.iter().map(v3).collect(),
+        support_points: m.support_points.iter().map(v3).collect(),
+        point_radius: m.point_radius,
+        wall: m.wall.as_ref().map(|w| AaBox {
+            center: v3(&w.center),
+            half: v3(&w.size) / 2.0,
+        }),
+        mu_ee: mu("tray_ee"),
+        mu_supports: mu("tray_supports"),
+        mu_wall: mu("tray_wall"),
+        friction_directions: m.friction_directions as usize,
+        contact_model: match m.contact_model {
+            ContactModelName::Anitescu => ContactModel::Anitescu,
+            ContactModelName::StewartTrinkle => ContactModel::StewartTrinkle,
+        },
+        gravity: m.gravity,
+    };
+    model
+        .check()
+        .map_err(|e| TaskError::Setup(format!("[c3.model]: {e}")))?;
+    Ok(model)
+}
+
+/// The costs of Diss. Tables 5.3/5.4 for `m` complementarity pairs: Q = blkdiag(Q_q, Q_v) at
+/// every knot 0..N (Q_f = Q), R, G = blkdiag(w_Gx I, w_Gλ I, w_Gu I) and U likewise (C3+ adds
+/// the η block, weight `eta`, default the λ weight), targets `x_des`.
+pub fn tray_costs(g: &C3Gains, projection: Projection, m: usize, x_des: DVector<f64>) -> C3Costs {
+    let qd: Vec<f64> = g.q_q.effective().into_iter().chain(g.q_v.effective()).collect();
+    let n = qd.len();
+    let k = g.r.diag.len();
+    let q = DMatrix::from_diagonal(&DVector::from_vec(qd));
+    let r = DMatrix::from_diagonal(&DVector::from_vec(g.r.effective()));
+    let blocks = |w: &BlockWeights| {
+        let mut d: Vec<f64> = std::iter::repeat_n(w.x, n)
+            .chain(std::iter::repeat_n(w.lambda, m))
+            .chain(std::iter::repeat_n(w.u, k))
+            .collect();
+        if projection == Projection::C3Plus {
+            d.extend(std::iter::repeat_n(w.eta.unwrap_or(w.lambda), m));
+        }
+        DVector::from_vec(d)
+    };
+    C3Costs::uniform(
+        q.clone(),
+        q,
+        r,
+        blocks(&g.w_g),
+        blocks(&g.w_u),
+        x_des,
+        g.n as usize,
+    )
+}
+
+/// The C3 options of a tray gains file: ρ, ADMM iterations, input bounds (all knots), the
+/// end-effector workspace (knots 1..N−1), `end_on_qp_step`; the rest the reference defaults.
+pub fn tray_options(g: &C3Gains, projection: Projection) -> C3Options {
+    let n = g.q_q.diag.len() + g.q_v.diag.len();
+    let (x_min, x_max) = match &g.workspace {
+        Some(ws) => {
+            let mut lo = DVector::from_element(n, f64::NEG_INFINITY);
+            let mut hi = DVector::from_element(n, f64::INFINITY);
+            for i in 0..3 {
+                lo[i] = ws.ee_min[i];
+                hi[i] = ws.ee_max[i];
+            }
+            (Some(lo), Some(hi))
+        }
+        None => (None, None),
+    };
+    C3Options {
+        admm_iterations: g.admm_iterations as usize,
+        rho_scale: g.rho,
+        end_on_qp_step: g.end_on_qp_step,
+        projection,
+        u_min: Some(DVector::from_column_slice(&g.u_min)),
+        u_max: Some(DVector::from_column_slice(&g.u_max)),
+        x_min,
+        x_max,
+        ..C3Options::default()
+    }
+}
+
+/// The tray MPC of a gains file with the given projection and target.
+pub fn tray_mpc(g: &C3Gains, projection: Projection, x_des: DVector<f64>) -> Result<TrayMpc, TaskError> {
+    let model = tray_model(g)?;
+    let costs = tray_costs(g, projection, model.num_lambda(), x_des.clone());
+    TrayMpc::new(
+        model,
+        g.n as usize,
+        g.dt,
+        costs,
+        tray_options(g, projection),
+        x_des,
+        g.orientation_gain,
+    )
+    .map_err(|e| TaskError::Setup(format!("tray C3: {e}")))
 }

@@ -6,7 +6,9 @@
 //!   (c3.md §1.1, Diss. eq. 5.6–5.9), its Lemke simulation and `scale_lcs` (§1.9).
 //! - [`lemke`](mod@lemke): Lemke's method for the LCPs of the simulation and of the pinned λ₀ (§2.2).
 //! - `qp_step` (private): the ADMM's QP step with the G-weighted consensus term
-//!   (c3.md §2.2), on the dense Goldfarb–Idnani solver of [`crate::control::qp`].
+//!   (c3.md §2.2), on the dense Goldfarb–Idnani solver of [`crate::control::qp`], and
+//!   `riccati` (private): the same QP by a Riccati recursion with a dual active set on the
+//!   bounds, O(N) — the default ([`QpBackend`]), checked against the dense solver and Clarabel.
 //! - [`projection`]: the per-knot projections (c3.md §2.3, §3): the exact big-M MIQP by
 //!   branch-and-bound over QP relaxations (the reference; no Gurobi), the C3+ closed form
 //!   (§3.2) and the QP relaxation C3QP (§3.1).
@@ -31,8 +33,10 @@ pub mod lcs_factory;
 pub mod lemke;
 pub mod projection;
 mod qp_step;
+mod riccati;
 pub mod solver;
 pub mod tray;
+pub mod tray_mpc;
 
 #[cfg(test)]
 mod tests;
@@ -45,7 +49,8 @@ pub use lemke::{lemke, lemke_regularized, LemkeError};
 pub use projection::{
     project_c3plus, project_miqp_enumerate, KnotProjector, MiqpResult, Projection,
 };
-pub use solver::{C3Costs, C3Options, C3Plan, SolveStats, C3};
+pub use solver::{C3Costs, C3Options, C3Plan, QpBackend, SolveStats, C3};
+pub use tray_mpc::TrayMpc;
 
 /// Errors of C3: bad shapes or settings, and failed sub-problems.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]

@@ -17,7 +17,8 @@
 //! in time by the knots elapsed between solves ([`QpStep::shift_warm`]).
 
 use super::lcs::Lcs;
-use super::solver::{C3Costs, C3Options};
+use super::riccati::{RiccatiError, RiccatiQp};
+use super::solver::{C3Costs, C3Options, QpBackend};
 use super::C3Error;
 use crate::control::qp::{ActiveConstraint, DenseQp, QpSettings, QpSolver, QpStatus};
 use nalgebra::{DMatrix, DVector};
@@ -38,6 +39,24 @@ pub(crate) struct QpStep {
     solvers: Vec<QpSolver>,
     u_rows: bool,
     x_rows: bool,
+    backend: QpBackend,
+    riccati: RiccatiQp,
+    /// The last setup's data, for assembling the dense QP only when it is needed.
+    pending: Option<Box<Pending>>,
+    dense_ready: bool,
+    /// Riccati solves that fell back to the dense solver.
+    pub(crate) fallbacks: usize,
+}
+
+/// Arguments of [`QpStep::setup`], kept for a lazy dense assembly.
+#[derive(Debug)]
+struct Pending {
+    lcs: Lcs,
+    costs: C3Costs,
+    opts: C3Options,
+    x0: DVector<f64>,
+    lambda0: Option<DVector<f64>>,
+    u_prev: Option<Vec<DVector<f64>>>,
 }
 
 /// One QP step's solution: z per knot and x_N.
@@ -73,6 +92,11 @@ impl QpStep {
             solvers,
             u_rows: opts.u_min.is_some() || opts.u_max.is_some(),
             x_rows: opts.x_min.is_some() || opts.x_max.is_some(),
+            backend: opts.qp_backend,
+            riccati: RiccatiQp::default(),
+            pending: None,
+            dense_ready: false,
+            fallbacks: 0,
         }
     }
 
@@ -80,8 +104,55 @@ impl QpStep {
         self.horizon * self.nz + self.n
     }
 
-    /// Assembles constraints and the target/input-change part of the cost for one Solve.
+    /// Prepares one Solve: the Riccati data (assembling the dense QP only if it is needed), or
+    /// the dense QP.
     pub(crate) fn setup(
+        &mut self,
+        lcs: &Lcs,
+        costs: &C3Costs,
+        opts: &C3Options,
+        x0: &DVector<f64>,
+        lambda0: Option<&DVector<f64>>,
+        u_prev: Option<&[DVector<f64>]>,
+    ) {
+        match self.backend {
+            QpBackend::Dense => self.setup_dense(lcs, costs, opts, x0, lambda0, u_prev),
+            QpBackend::Riccati => {
+                self.riccati.setup(lcs, costs, opts, x0, lambda0, u_prev);
+                self.pending = Some(Box::new(Pending {
+                    lcs: lcs.clone(),
+                    costs: costs.clone(),
+                    opts: opts.clone(),
+                    x0: x0.clone(),
+                    lambda0: lambda0.cloned(),
+                    u_prev: u_prev.map(<[DVector<f64>]>::to_vec),
+                }));
+                self.dense_ready = false;
+            }
+        }
+    }
+
+    /// Assembles the dense QP of the last [`QpStep::setup`] if it is not yet.
+    pub(crate) fn ensure_dense(&mut self) {
+        if self.backend == QpBackend::Dense || self.dense_ready {
+            return;
+        }
+        if let Some(p) = self.pending.take() {
+            self.setup_dense(
+                &p.lcs,
+                &p.costs,
+                &p.opts,
+                &p.x0,
+                p.lambda0.as_ref(),
+                p.u_prev.as_deref(),
+            );
+            self.pending = Some(p);
+            self.dense_ready = true;
+        }
+    }
+
+    /// Assembles constraints and the target/input-change part of the cost for one Solve.
+    pub(crate) fn setup_dense(
         &mut self,
         lcs: &Lcs,
         costs: &C3Costs,
@@ -260,6 +331,28 @@ impl QpStep {
     /// Solves the QP of sub-problem `slot` with consensus weights `g` (diagonal, size nz,
     /// already ρ-scaled and masked) and targets `t` (one per knot).
     pub(crate) fn solve(
+        &mut self,
+        slot: usize,
+        g: &DVector<f64>,
+        t: &[DVector<f64>],
+    ) -> Result<QpOut, C3Error> {
+        if self.backend == QpBackend::Riccati {
+            match self.riccati.solve(g, t) {
+                Ok((z, x_n)) => return Ok(QpOut { z, x_n }),
+                Err(RiccatiError::Infeasible) => {
+                    return Err(C3Error::Qp("the bounds are infeasible".into()))
+                }
+                Err(_) => {
+                    self.fallbacks += 1;
+                    self.ensure_dense();
+                }
+            }
+        }
+        self.solve_dense(slot, g, t)
+    }
+
+    /// [`QpStep::solve`] with the dense solver (after [`QpStep::ensure_dense`]).
+    pub(crate) fn solve_dense(
         &mut self,
         slot: usize,
         g: &DVector<f64>,

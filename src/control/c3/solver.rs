@@ -60,6 +60,19 @@ pub struct C3Options {
     pub x_min: Option<DVector<f64>>,
     /// State upper bounds (knots 1..N−1), if any.
     pub x_max: Option<DVector<f64>>,
+    /// How the QP step is solved.
+    pub qp_backend: QpBackend,
+}
+
+/// The solver of the QP step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum QpBackend {
+    /// Riccati recursion + dual active set on the bounds (`riccati.rs`), falling back to the
+    /// dense solver if a knot's Hessian is not positive definite.
+    #[default]
+    Riccati,
+    /// The dense Goldfarb–Idnani solver over all knots at once (`qp_step.rs`).
+    Dense,
 }
 
 impl Default for C3Options {
@@ -80,6 +93,7 @@ impl Default for C3Options {
             u_max: None,
             x_min: None,
             x_max: None,
+            qp_backend: QpBackend::Riccati,
         }
     }
 }
@@ -166,6 +180,8 @@ pub struct SolveStats {
     pub failure: Option<String>,
     /// max_i ‖z_i − δ_i‖_∞ after the last projection (ADMM primal residual).
     pub consensus_residual: f64,
+    /// QP steps of this solve the Riccati backend handed to the dense solver.
+    pub qp_dense_fallbacks: usize,
 }
 
 /// The C3 contact-implicit MPC solver.
@@ -340,7 +356,9 @@ impl C3 {
         if self.options.warm_start && self.solves > 0 {
             self.shift_warm_starts();
         }
+        let fallbacks = self.qp.fallbacks;
         let result = self.admm(x0);
+        self.stats.qp_dense_fallbacks = self.qp.fallbacks - fallbacks;
         match result {
             Ok(()) => {}
             Err(e) => {

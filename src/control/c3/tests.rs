@@ -403,7 +403,13 @@ fn qp_step_matches_clarabel() {
         let g = c3.costs.g.clone() * 3.0;
         let t: Vec<DVector<f64>> = (0..5).map(|_| rand_vec(&mut rng, nz, 1.0)).collect();
         let out = step.solve(0, &g, &t).unwrap();
+        assert_eq!(step.fallbacks, 0, "the Riccati step solved it");
+        step.ensure_dense();
+        let dense = step.solve_dense(0, &g, &t).unwrap();
         let reference = solve_reference(&step.qp);
+        for i in 0..5 {
+            assert!((&dense.z[i] - &out.z[i]).amax() < 1e-6, "{projection:?} dense knot {i}");
+        }
         assert_eq!(reference.status, QpStatus::Solved);
         for i in 0..5 {
             let r = reference.x.rows(i * nz, nz);
@@ -605,6 +611,187 @@ fn shifted_warm_starts_with_active_input_bounds_give_the_cold_plans() {
                     );
                 }
             }
+        }
+    }
+}
+
+/// A random LCS QP step (n, m, k) with bounds, solved by the Riccati step and by Clarabel on
+/// the dense assembly of the same problem.
+fn riccati_vs_clarabel(
+    c3: &C3,
+    x0: &DVector<f64>,
+    lambda0: Option<&DVector<f64>>,
+    u_prev: Option<&[DVector<f64>]>,
+    g: &DVector<f64>,
+    t: &[DVector<f64>],
+) -> Option<f64> {
+    let mut step = QpStep::new(&c3.lcs, &c3.options);
+    step.setup(&c3.lcs, &c3.costs, &c3.options, x0, lambda0, u_prev);
+    let out = step.solve(0, g, t);
+    assert_eq!(step.fallbacks, 0);
+    step.ensure_dense();
+    let Ok(out) = out else {
+        // Infeasible bounds: the dense solver and Clarabel agree.
+        assert!(step.solve_dense(0, g, t).is_err());
+        assert_ne!(solve_reference(&step.qp).status, QpStatus::Solved);
+        return None;
+    };
+    // (The dense solve fills P and q of the assembled problem.)
+    let dense = step.solve_dense(0, g, t).unwrap();
+    let reference = solve_reference(&step.qp);
+    assert_eq!(reference.status, QpStatus::Solved);
+    let nz = step.nz;
+    for (a, b) in dense.z.iter().zip(&out.z) {
+        assert!((a - b).amax() < 1e-6, "Riccati vs dense: {}", (a - b).amax());
+    }
+    let mut y = DVector::zeros(step.qp.n());
+    for (i, z) in out.z.iter().enumerate() {
+        y.rows_mut(i * nz, nz).copy_from(z);
+    }
+    let nn = out.z.len();
+    y.rows_mut(nn * nz, x0.len()).copy_from(&out.x_n);
+    // Feasible for the dense problem, and the same optimum.
+    assert!(step.qp.max_violation(&y, 1e20) < 1e-7, "{}", step.qp.max_violation(&y, 1e20));
+    let (fr, fc) = (step.qp.objective(&y), step.qp.objective(&reference.x));
+    assert!(fr <= fc + 1e-7 * fc.abs().max(1.0), "{fr} vs {fc}");
+    Some((&y - &reference.x).amax())
+}
+
+#[test]
+fn riccati_qp_step_matches_clarabel_on_random_problems() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let (mut active_seen, mut solved, mut infeasible) = (0, 0, 0);
+    for trial in 0..40 {
+        let (n, m, k, nn) = (
+            rng.random_range(2..7),
+            rng.random_range(1..6),
+            rng.random_range(1..4),
+            rng.random_range(1..6),
+        );
+        let knots: Vec<LcsKnot> = (0..nn)
+            .map(|_| LcsKnot {
+                A: DMatrix::identity(n, n) + rand_mat(&mut rng, n, n, 0.3),
+                B: rand_mat(&mut rng, n, k, 1.0),
+                D: rand_mat(&mut rng, n, m, 1.0),
+                d: rand_vec(&mut rng, n, 0.2),
+                E: rand_mat(&mut rng, m, n, 1.0),
+                F: {
+                    let f = rand_mat(&mut rng, m, m, 1.0);
+                    &f * f.transpose() + DMatrix::identity(m, m) * 0.1
+                },
+                H: rand_mat(&mut rng, m, k, 1.0),
+                c: rand_vec(&mut rng, m, 1.0),
+            })
+            .collect();
+        let lcs = Lcs::new(knots, 0.1).unwrap();
+        let projection = [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }][trial % 2];
+        let nz = n + m + k + if projection == Projection::C3Plus { m } else { 0 };
+        let diag = |rng: &mut ChaCha8Rng, len: usize| {
+            DMatrix::from_diagonal(&DVector::from_fn(len, |_, _| rng.random_range(0.1..3.0)))
+        };
+        let q: Vec<DMatrix<f64>> = (0..=nn).map(|_| diag(&mut rng, n)).collect();
+        let r: Vec<DMatrix<f64>> = (0..nn).map(|_| diag(&mut rng, k)).collect();
+        let costs = C3Costs {
+            q,
+            r,
+            g: DVector::from_fn(nz, |_, _| rng.random_range(0.0..2.0)),
+            u: DVector::from_element(nz, 1.0),
+            x_des: (0..=nn).map(|_| rand_vec(&mut rng, n, 1.0)).collect(),
+        };
+        let opts = C3Options {
+            projection,
+            scale_lcs: false,
+            u_min: Some(DVector::from_element(k, -0.3)),
+            u_max: Some(DVector::from_element(k, 0.4)),
+            x_min: Some(DVector::from_fn(n, |i, _| if i % 2 == 0 { -0.5 } else { f64::NEG_INFINITY })),
+            x_max: Some(DVector::from_element(n, 0.6)),
+            ..C3Options::default()
+        };
+        let c3 = C3::new(lcs, costs, opts).unwrap();
+        let x0 = rand_vec(&mut rng, n, 0.5);
+        let g = c3.costs.g.clone() * 2.0;
+        let t: Vec<DVector<f64>> = (0..nn).map(|_| rand_vec(&mut rng, nz, 1.0)).collect();
+        let u_prev: Vec<DVector<f64>> = (0..nn).map(|_| rand_vec(&mut rng, k, 0.3)).collect();
+        let lambda0 = (trial % 3 == 0).then(|| rand_vec(&mut rng, m, 1.0).abs());
+        // Count problems where bounds bind (the unconstrained optimum violates them).
+        let free = C3::new(c3.lcs.clone(), c3.costs.clone(), C3Options {
+            u_min: None,
+            u_max: None,
+            x_min: None,
+            x_max: None,
+            ..c3.options.clone()
+        })
+        .unwrap();
+        let mut fs = QpStep::new(&free.lcs, &free.options);
+        fs.setup(&free.lcs, &free.costs, &free.options, &x0, lambda0.as_ref(), Some(&u_prev));
+        let fo = fs.solve(0, &g, &t).unwrap();
+        let binding = fo.z.iter().any(|z| z.rows(n + m, k).iter().any(|&u| !(-0.3..=0.4).contains(&u)));
+        match riccati_vs_clarabel(&c3, &x0, lambda0.as_ref(), Some(&u_prev), &g, &t) {
+            Some(diff) => {
+                solved += 1;
+                active_seen += usize::from(binding);
+                assert!(diff < 1e-6, "trial {trial}: {diff}");
+            }
+            None => infeasible += 1,
+        }
+    }
+    eprintln!("{solved} solved ({active_seen} with active bounds), {infeasible} infeasible");
+    assert!(solved >= 20 && active_seen >= 10, "{solved} solved, {active_seen} active");
+}
+
+#[test]
+fn riccati_qp_step_matches_clarabel_on_the_tray_lcs() {
+    // The tray LCS of Diss. 5.4.1 (19 states, 28 forces, 3 inputs, N = 5) at the resting
+    // configuration with the end effector under the tray, Table 5.3-like weights, input and
+    // workspace bounds, random consensus targets.
+    use super::tray::NX;
+    let model = super::tray_tests::model();
+    let mut x = DVector::zeros(NX);
+    x.rows_mut(0, 3).copy_from_slice(&[0.65, 0.0, 0.474]);
+    x[3] = 1.0;
+    x.rows_mut(7, 3).copy_from_slice(&[0.65, 0.0, 0.490]);
+    let lcs = model.lcs(&x, 5, 0.075).unwrap();
+    let (n, m, k) = lcs.dims();
+    assert_eq!((n, m, k), (19, 28, 3));
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    for projection in [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }] {
+        let qd: Vec<f64> = [150.0, 150.0, 150.0, 0.0, 1.0, 1.0, 0.0, 15000.0, 15000.0, 15000.0]
+            .into_iter()
+            .chain([5.0, 5.0, 15.0, 10.0, 10.0, 1.0, 5.0, 5.0, 5.0])
+            .map(|v| 50.0 * v)
+            .collect();
+        let q = DMatrix::from_diagonal(&DVector::from_vec(qd));
+        let r = DMatrix::from_diagonal(&DVector::from_vec(vec![7.5, 7.5, 5.0]));
+        let nz = n + m + k + if projection == Projection::C3Plus { m } else { 0 };
+        let g = DVector::from_fn(nz, |i, _| if i < n { 0.1 } else if i < n + m { 10.0 } else if i < n + m + k { 0.1 } else { 10.0 });
+        let mut xd = x.clone();
+        xd[0] = 0.45;
+        xd[7] = 0.45;
+        let costs = C3Costs::uniform(q.clone(), q, r, g.clone(), g.clone(), xd, 5);
+        let mut lo = DVector::from_element(n, f64::NEG_INFINITY);
+        let mut hi = DVector::from_element(n, f64::INFINITY);
+        lo.rows_mut(0, 3).copy_from_slice(&[0.4, -0.1, 0.35]);
+        hi.rows_mut(0, 3).copy_from_slice(&[0.6, 0.1, 0.7]);
+        let opts = C3Options {
+            projection,
+            u_min: Some(DVector::from_vec(vec![-10.0, -10.0, 0.0])),
+            u_max: Some(DVector::from_vec(vec![10.0, 10.0, 30.0])),
+            x_min: Some(lo),
+            x_max: Some(hi),
+            ..C3Options::default()
+        };
+        let c3 = C3::new(lcs.clone(), costs, opts).unwrap();
+        for scale in [1.0, 4.0, 16.0] {
+            let t: Vec<DVector<f64>> = (0..5)
+                .map(|_| {
+                    let mut v = rand_vec(&mut rng, nz, 0.5);
+                    v.rows_mut(0, n).copy_from(&x);
+                    v
+                })
+                .collect();
+            let diff = riccati_vs_clarabel(&c3, &x, None, None, &(&g * scale), &t)
+                .expect("feasible");
+            assert!(diff < 1e-6, "{projection:?} ×{scale}: {diff}");
         }
     }
 }
