@@ -1,0 +1,168 @@
+//! The tray MPC from the gains files (Diss. §5.4.1, Tables 5.3/5.4): the LCS dimensions and
+//! the cost parameterisation index for index, and one C3 solve per projection from the
+//! Table 5.1 initial state (retrieval) and the 5.7.6 initial state (wall), with the Riccati
+//! QP step agreeing with the dense solver.
+
+use ctl::config::{load_gains, C3Gains};
+use ctl::control::c3::tray::{NQ, NX};
+use ctl::control::c3::{Projection, QpBackend, C3};
+use ctl::task::c3::{tray_costs, tray_model, tray_mpc, tray_options};
+use nalgebra::DVector;
+
+fn gains(name: &str) -> C3Gains {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("gains").join(name);
+    load_gains(path).expect("gains load").c3.expect("[c3]")
+}
+
+/// Table 5.1 initial state (tray on the supports of tasks/tray_rest.toml, centre at 0.490 m).
+fn retrieval_x0() -> DVector<f64> {
+    let mut x = DVector::zeros(NX);
+    x.rows_mut(0, 3).copy_from_slice(&[0.55, 0.0, 0.45]);
+    x[3] = 1.0;
+    x.rows_mut(7, 3).copy_from_slice(&[0.7, 0.0, 0.490]);
+    x
+}
+
+/// Table 5.1 first target (retrieve).
+fn retrieval_target() -> DVector<f64> {
+    let mut x = DVector::zeros(NX);
+    x.rows_mut(0, 3).copy_from_slice(&[0.45, 0.0, 0.47]);
+    x[3] = 1.0;
+    x.rows_mut(7, 3).copy_from_slice(&[0.45, 0.0, 0.490]);
+    x
+}
+
+#[test]
+fn tray_costs_are_table_5_3_index_for_index() {
+    let g = gains("tray_c3.toml");
+    let model = tray_model(&g).unwrap();
+    assert_eq!(model.num_contacts(), 7);
+    assert_eq!(model.num_lambda(), 28);
+    assert_eq!((model.mu_ee, model.mu_supports), (0.6, 0.1));
+    let costs = tray_costs(&g, Projection::Miqp { big_m: 1000.0 }, 28, retrieval_target());
+    let q_q = [150.0, 150.0, 150.0, 0.0, 1.0, 1.0, 0.0, 15000.0, 15000.0, 15000.0];
+    let q_v = [5.0, 5.0, 15.0, 10.0, 10.0, 1.0, 5.0, 5.0, 5.0];
+    assert_eq!(costs.q.len(), 6, "Q_0..Q_N, Q_f = Q");
+    for q in &costs.q {
+        for (i, &w) in q_q.iter().chain(&q_v).enumerate() {
+            assert_eq!(q[(i, i)], 50.0 * w, "Q[{i}]");
+        }
+        assert_eq!(q.sum(), q.diagonal().sum(), "diagonal");
+    }
+    for (i, w) in [0.15, 0.15, 0.1].iter().enumerate() {
+        assert_eq!(costs.r[0][(i, i)], 50.0 * w);
+    }
+    let block = |d: &DVector<f64>, x: f64, l: f64, u: f64| {
+        assert_eq!(d.len(), 19 + 28 + 3);
+        assert!(d.rows(0, 19).iter().all(|&v| v == x));
+        assert!(d.rows(19, 28).iter().all(|&v| v == l));
+        assert!(d.rows(47, 3).iter().all(|&v| v == u));
+    };
+    block(&costs.g, 0.1, 10.0, 0.1);
+    block(&costs.u, 0.1, 10.0, 3.0);
+    // C3+ adds the η block (weight of λ).
+    let c = tray_costs(&g, Projection::C3Plus, 28, retrieval_target());
+    assert_eq!(c.g.len(), 78);
+    assert!(c.g.rows(50, 28).iter().all(|&v| v == 10.0));
+    let o = tray_options(&g, Projection::C3Plus);
+    assert_eq!((o.admm_iterations, o.rho_scale, o.end_on_qp_step), (2, 4.0, false));
+    assert_eq!(o.u_min.unwrap().as_slice(), &[-10.0, -10.0, 0.0]);
+    assert_eq!(o.u_max.unwrap().as_slice(), &[10.0, 10.0, 30.0]);
+    let (lo, hi) = (o.x_min.unwrap(), o.x_max.unwrap());
+    assert_eq!(lo.rows(0, 3).as_slice(), &[0.4, -0.1, 0.35]);
+    assert_eq!(hi.rows(0, 3).as_slice(), &[0.6, 0.1, 0.7]);
+    assert!(lo.rows(3, 16).iter().all(|v| v.is_infinite()));
+}
+
+#[test]
+fn wall_costs_are_table_5_4() {
+    let g = gains("tray_wall_c3.toml");
+    let model = tray_model(&g).unwrap();
+    assert_eq!(model.num_contacts(), 4);
+    assert_eq!(model.num_lambda(), 16);
+    assert_eq!((model.mu_ee, model.mu_wall), (0.8, 1.0));
+    let costs = tray_costs(&g, Projection::Miqp { big_m: 1000.0 }, 16, retrieval_target());
+    assert_eq!(costs.q.len(), 5);
+    let q_q = [10.0, 10.0, 150.0, 1000.0, 1000.0, 1000.0, 1000.0, 25.0, 25.0, 15000.0];
+    let q_v = [5.0, 5.0, 5.0, 1.0, 1.0, 500.0, 5.0, 5.0, 5.0];
+    for (i, &w) in q_q.iter().chain(&q_v).enumerate() {
+        assert_eq!(costs.q[4][(i, i)], 50.0 * w, "Q[{i}]");
+    }
+    for (i, w) in [1.9, 0.5, 0.05].iter().enumerate() {
+        assert_eq!(costs.r[0][(i, i)], 75.0 * w);
+    }
+    assert_eq!(costs.g[0], 0.5);
+    assert_eq!(costs.g[19], 75.0);
+    assert_eq!(costs.g[19 + 16], 1.25);
+    assert_eq!(costs.u[19 + 16], 15.0);
+    let o = tray_options(&g, Projection::C3Plus);
+    assert_eq!((o.admm_iterations, o.rho_scale), (3, 5.0));
+}
+
+/// One solve: a real plan, consistent with the LCS, within the bounds.
+fn check_plan(c3: &C3, x0: &DVector<f64>, what: &str) {
+    let plan = c3.plan();
+    assert!(!plan.fallback, "{what}: {:?}", c3.stats().failure);
+    assert_eq!(c3.stats().qp_dense_fallbacks, 0, "{what}");
+    assert!((plan.z[0].rows(0, NX) - x0).amax() < 1e-9, "{what}");
+    let (lcs, _) = c3.lcs();
+    let s = c3.lcs().1;
+    for i in 0..lcs.horizon() {
+        let next = lcs.knot(i).next(&plan.x[i], &(&plan.lambda[i] / s), &plan.u[i]);
+        assert!((next - &plan.x[i + 1]).amax() < 1e-8, "{what}: dynamics at knot {i}");
+        let u = &plan.u[i];
+        assert!(u[0] >= -10.0 - 1e-8 && u[0] <= 10.0 + 1e-8 && u[2] >= -1e-8 && u[2] <= 30.0 + 1e-8, "{what}: {u}");
+    }
+    for i in 1..lcs.horizon() {
+        let ee = plan.x[i].rows(0, 3);
+        assert!(ee[0] >= 0.4 - 1e-8 && ee[0] <= 0.6 + 1e-8, "{what}: workspace {ee}");
+    }
+}
+
+#[test]
+fn one_retrieval_solve_per_projection() {
+    let g = gains("tray_c3.toml");
+    let x0 = retrieval_x0();
+    let mut first_inputs = Vec::new();
+    for projection in [Projection::C3Plus, Projection::Qp { alpha: 0.01 }, Projection::Miqp { big_m: 1000.0 }] {
+        let mut plans = Vec::new();
+        for backend in [QpBackend::Riccati, QpBackend::Dense] {
+            let model = tray_model(&g).unwrap();
+            let lcs = model.lcs(&x0, g.n as usize, g.dt).unwrap();
+            let costs = tray_costs(&g, projection, model.num_lambda(), retrieval_target());
+            let mut opts = tray_options(&g, projection);
+            opts.qp_backend = backend;
+            let mut c3 = C3::new(lcs, costs, opts).unwrap();
+            c3.solve(&x0).unwrap();
+            check_plan(&c3, &x0, &format!("{projection:?} {backend:?}"));
+            plans.push(c3.plan().clone());
+        }
+        // The Riccati step and the dense solver give the same plan.
+        for (a, b) in plans[0].z.iter().zip(&plans[1].z) {
+            assert!((a - b).amax() < 1e-5, "{projection:?}: {}", (a - b).amax());
+        }
+        first_inputs.push(plans[0].first_input(NX, 28, 3));
+    }
+    // Retrieval: the end effector is pushed toward the target (−x) and up under the tray.
+    for u in &first_inputs {
+        assert!(u[0] < -1.0, "{u}");
+    }
+}
+
+#[test]
+fn one_wall_solve_from_the_5_7_6_initial_state() {
+    let g = gains("tray_wall_c3.toml");
+    // Diss. 5.7.6: q_des and q_init (≈ 45° about z, 2 cm toward the wall).
+    let mut x_des = DVector::zeros(NX);
+    x_des.rows_mut(0, NQ).copy_from_slice(&[0.55, 0.0, 0.469, 1.0, 0.0, 0.0, 0.0, 0.55, 0.0, 0.485]);
+    let mut x0 = DVector::zeros(NX);
+    x0.rows_mut(0, NQ).copy_from_slice(&[0.55, 0.0, 0.469, 0.925, 0.0, 0.0, 0.38, 0.55, 0.02, 0.485]);
+    let n = x0.rows(3, 4).norm();
+    for i in 3..7 {
+        x0[i] /= n;
+    }
+    let mut mpc = tray_mpc(&g, Projection::C3Plus, x_des).unwrap();
+    mpc.solve(&x0).unwrap();
+    check_plan(mpc.c3(), &x0, "wall C3+");
+    assert_eq!(mpc.model().num_contacts(), 4);
+}
