@@ -116,7 +116,11 @@ fn bench_tray(c: &mut Criterion) {
             opts.qp_backend = backend;
             opts.parallel = false; // one core
             let mut c3 = C3::new(lcs.clone(), costs, opts).unwrap();
-            let name = format!("{}/{}", projection.name(), format!("{backend:?}").to_lowercase());
+            let name = format!(
+                "{}/{}",
+                projection.name(),
+                format!("{backend:?}").to_lowercase()
+            );
             group.bench_function(name, |b| {
                 b.iter(|| {
                     black_box(c3.solve(black_box(&x0)).unwrap());

@@ -10,7 +10,9 @@ use ctl::task::c3::{tray_costs, tray_model, tray_mpc, tray_options};
 use nalgebra::DVector;
 
 fn gains(name: &str) -> C3Gains {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("gains").join(name);
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("gains")
+        .join(name);
     load_gains(path).expect("gains load").c3.expect("[c3]")
 }
 
@@ -39,8 +41,15 @@ fn tray_costs_are_table_5_3_index_for_index() {
     assert_eq!(model.num_contacts(), 7);
     assert_eq!(model.num_lambda(), 28);
     assert_eq!((model.mu_ee, model.mu_supports), (0.6, 0.1));
-    let costs = tray_costs(&g, Projection::Miqp { big_m: 1000.0 }, 28, retrieval_target());
-    let q_q = [150.0, 150.0, 150.0, 0.0, 1.0, 1.0, 0.0, 15000.0, 15000.0, 15000.0];
+    let costs = tray_costs(
+        &g,
+        Projection::Miqp { big_m: 1000.0 },
+        28,
+        retrieval_target(),
+    );
+    let q_q = [
+        150.0, 150.0, 150.0, 0.0, 1.0, 1.0, 0.0, 15000.0, 15000.0, 15000.0,
+    ];
     let q_v = [5.0, 5.0, 15.0, 10.0, 10.0, 1.0, 5.0, 5.0, 5.0];
     assert_eq!(costs.q.len(), 6, "Q_0..Q_N, Q_f = Q");
     for q in &costs.q {
@@ -65,7 +74,10 @@ fn tray_costs_are_table_5_3_index_for_index() {
     assert_eq!(c.g.len(), 78);
     assert!(c.g.rows(50, 28).iter().all(|&v| v == 10.0));
     let o = tray_options(&g, Projection::C3Plus);
-    assert_eq!((o.admm_iterations, o.rho_scale, o.end_on_qp_step), (2, 4.0, false));
+    assert_eq!(
+        (o.admm_iterations, o.rho_scale, o.end_on_qp_step),
+        (2, 4.0, false)
+    );
     assert_eq!(o.u_min.unwrap().as_slice(), &[-10.0, -10.0, 0.0]);
     assert_eq!(o.u_max.unwrap().as_slice(), &[10.0, 10.0, 30.0]);
     let (lo, hi) = (o.x_min.unwrap(), o.x_max.unwrap());
@@ -81,9 +93,16 @@ fn wall_costs_are_table_5_4() {
     assert_eq!(model.num_contacts(), 4);
     assert_eq!(model.num_lambda(), 16);
     assert_eq!((model.mu_ee, model.mu_wall), (0.8, 1.0));
-    let costs = tray_costs(&g, Projection::Miqp { big_m: 1000.0 }, 16, retrieval_target());
+    let costs = tray_costs(
+        &g,
+        Projection::Miqp { big_m: 1000.0 },
+        16,
+        retrieval_target(),
+    );
     assert_eq!(costs.q.len(), 5);
-    let q_q = [10.0, 10.0, 150.0, 1000.0, 1000.0, 1000.0, 1000.0, 25.0, 25.0, 15000.0];
+    let q_q = [
+        10.0, 10.0, 150.0, 1000.0, 1000.0, 1000.0, 1000.0, 25.0, 25.0, 15000.0,
+    ];
     let q_v = [5.0, 5.0, 5.0, 1.0, 1.0, 500.0, 5.0, 5.0, 5.0];
     for (i, &w) in q_q.iter().chain(&q_v).enumerate() {
         assert_eq!(costs.q[4][(i, i)], 50.0 * w, "Q[{i}]");
@@ -108,14 +127,25 @@ fn check_plan(c3: &C3, x0: &DVector<f64>, what: &str) {
     let (lcs, _) = c3.lcs();
     let s = c3.lcs().1;
     for i in 0..lcs.horizon() {
-        let next = lcs.knot(i).next(&plan.x[i], &(&plan.lambda[i] / s), &plan.u[i]);
-        assert!((next - &plan.x[i + 1]).amax() < 1e-8, "{what}: dynamics at knot {i}");
+        let next = lcs
+            .knot(i)
+            .next(&plan.x[i], &(&plan.lambda[i] / s), &plan.u[i]);
+        assert!(
+            (next - &plan.x[i + 1]).amax() < 1e-8,
+            "{what}: dynamics at knot {i}"
+        );
         let u = &plan.u[i];
-        assert!(u[0] >= -10.0 - 1e-8 && u[0] <= 10.0 + 1e-8 && u[2] >= -1e-8 && u[2] <= 30.0 + 1e-8, "{what}: {u}");
+        assert!(
+            u[0] >= -10.0 - 1e-8 && u[0] <= 10.0 + 1e-8 && u[2] >= -1e-8 && u[2] <= 30.0 + 1e-8,
+            "{what}: {u}"
+        );
     }
     for i in 1..lcs.horizon() {
         let ee = plan.x[i].rows(0, 3);
-        assert!(ee[0] >= 0.4 - 1e-8 && ee[0] <= 0.6 + 1e-8, "{what}: workspace {ee}");
+        assert!(
+            ee[0] >= 0.4 - 1e-8 && ee[0] <= 0.6 + 1e-8,
+            "{what}: workspace {ee}"
+        );
     }
 }
 
@@ -124,7 +154,11 @@ fn one_retrieval_solve_per_projection() {
     let g = gains("tray_c3.toml");
     let x0 = retrieval_x0();
     let mut first_inputs = Vec::new();
-    for projection in [Projection::C3Plus, Projection::Qp { alpha: 0.01 }, Projection::Miqp { big_m: 1000.0 }] {
+    for projection in [
+        Projection::C3Plus,
+        Projection::Qp { alpha: 0.01 },
+        Projection::Miqp { big_m: 1000.0 },
+    ] {
         let mut plans = Vec::new();
         for backend in [QpBackend::Riccati, QpBackend::Dense] {
             let model = tray_model(&g).unwrap();
@@ -154,9 +188,12 @@ fn one_wall_solve_from_the_5_7_6_initial_state() {
     let g = gains("tray_wall_c3.toml");
     // Diss. 5.7.6: q_des and q_init (≈ 45° about z, 2 cm toward the wall).
     let mut x_des = DVector::zeros(NX);
-    x_des.rows_mut(0, NQ).copy_from_slice(&[0.55, 0.0, 0.469, 1.0, 0.0, 0.0, 0.0, 0.55, 0.0, 0.485]);
+    x_des
+        .rows_mut(0, NQ)
+        .copy_from_slice(&[0.55, 0.0, 0.469, 1.0, 0.0, 0.0, 0.0, 0.55, 0.0, 0.485]);
     let mut x0 = DVector::zeros(NX);
-    x0.rows_mut(0, NQ).copy_from_slice(&[0.55, 0.0, 0.469, 0.925, 0.0, 0.0, 0.38, 0.55, 0.02, 0.485]);
+    x0.rows_mut(0, NQ)
+        .copy_from_slice(&[0.55, 0.0, 0.469, 0.925, 0.0, 0.0, 0.38, 0.55, 0.02, 0.485]);
     let n = x0.rows(3, 4).norm();
     for i in 3..7 {
         x0[i] /= n;
@@ -165,4 +202,48 @@ fn one_wall_solve_from_the_5_7_6_initial_state() {
     mpc.solve(&x0).unwrap();
     check_plan(mpc.c3(), &x0, "wall C3+");
     assert_eq!(mpc.model().num_contacts(), 4);
+}
+
+#[test]
+fn ctl_inspect_tray_plan_prints_the_open_loop_plan() {
+    let ctl = || {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_ctl"));
+        c.current_dir(env!("CARGO_MANIFEST_DIR"));
+        c
+    };
+    let o = ctl()
+        .args([
+            "inspect",
+            "tray-plan",
+            "gains/tray_c3.toml",
+            "--x0",
+            "ee_x=0.55,ee_z=0.45,tray_x=0.7,tray_z=0.49",
+            "--target",
+            "ee_x=0.45,ee_z=0.47,tray_x=0.45,tray_z=0.49",
+        ])
+        .output()
+        .expect("ctl runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["fallback"], false);
+    assert_eq!(v["contacts"], 7);
+    let knots = v["knots"].as_array().unwrap();
+    assert_eq!(knots.len(), 5);
+    let x0: Vec<f64> = serde_json::from_value(knots[0]["x"].clone()).unwrap();
+    assert_eq!(&x0[..], retrieval_x0().as_slice());
+    for k in knots {
+        // The plan's forces come from the C3+ projection: complementary, hence ≥ 0.
+        let f: Vec<f64> = serde_json::from_value(k["normal_force"].clone()).unwrap();
+        assert_eq!(f.len(), 7);
+        assert!(f.iter().all(|&f| f >= -1e-9), "{f:?}");
+        let u: Vec<f64> = serde_json::from_value(k["u"].clone()).unwrap();
+        assert!(u[2] >= -1e-9 && u[2] <= 30.0 + 1e-9 && u[0].abs() <= 10.0 + 1e-9, "{u:?}");
+    }
+    // Bad input names the coordinate.
+    let o = ctl()
+        .args(["inspect", "tray-plan", "gains/tray_c3.toml", "--x0", "ee_q=1", "--target", "ee_x=0.5"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown coordinate `ee_q`"));
 }

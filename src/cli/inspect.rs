@@ -43,9 +43,24 @@ pub enum InspectCommand {
         #[arg(long)]
         json: bool,
     },
+    /// One open-loop C3 plan of the tray MPC (gains with `[c3.model]`, Diss. §5.4–5.5) as JSON.
+    TrayPlan {
+        /// The gains TOML (e.g. gains/tray_c3.toml).
+        gains: PathBuf,
+        /// Initial state: `name=value,..` over [c3.lcs] names on the zero state with an
+        /// identity tray quaternion, or all 19 values.
+        #[arg(long, allow_hyphen_values = true)]
+        x0: String,
+        /// Target state, the same forms.
+        #[arg(long, allow_hyphen_values = true)]
+        target: String,
+        /// Projection: c3plus, qp or miqp.
+        #[arg(long, default_value = "c3plus")]
+        projection: String,
+    },
 }
 
-fn parse_vec(text: &str, names: &[String], base: &mut DVector<f64>) -> Result<(), String> {
+pub(super) fn parse_vec(text: &str, names: &[String], base: &mut DVector<f64>) -> Result<(), String> {
     if text.contains('=') {
         for item in text.split(',').filter(|s| !s.trim().is_empty()) {
             let (k, val) = item
@@ -93,6 +108,12 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
             json,
         } => (robot, q, v, pose, json),
         InspectCommand::OscQp { task, .. } => return osc_qp(&task),
+        InspectCommand::TrayPlan {
+            gains,
+            x0,
+            target,
+            projection,
+        } => return super::tray_plan::run(&gains, &x0, &target, &projection),
     };
     let cfg = match config::load_robot(&robot) {
         Ok(c) => c,

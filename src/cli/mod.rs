@@ -9,6 +9,7 @@ mod inspect;
 mod run;
 mod run_lcs;
 mod sweep;
+mod tray_plan;
 mod validate;
 
 /// Model-based control of dynamic robots through contact.

@@ -723,7 +723,10 @@ fn check_c3(g: &C3Gains, c: &mut Checker) {
                 c.positive(mp.join("tray_inertia").join(k), v);
             }
         }
-        for (key, pts) in [("ee_points", &m.ee_points), ("support_points", &m.support_points)] {
+        for (key, pts) in [
+            ("ee_points", &m.ee_points),
+            ("support_points", &m.support_points),
+        ] {
             for (k, pt) in pts.iter().enumerate() {
                 c.all_finite(&mp.join(key).join(k), pt);
             }
@@ -742,7 +745,11 @@ fn check_c3(g: &C3Gains, c: &mut Checker) {
             );
         }
         if m.ee_points.is_empty() && m.support_points.is_empty() && m.wall.is_none() {
-            c.value(mp.clone(), "the model has no contacts", "ee_points, support_points or wall");
+            c.value(
+                mp.clone(),
+                "the model has no contacts",
+                "ee_points, support_points or wall",
+            );
         }
         for (group, used) in [
             ("tray_ee", !m.ee_points.is_empty()),

@@ -444,7 +444,12 @@ pub fn tray_model(g: &C3Gains) -> Result<TrayModel, TaskError> {
 /// every knot 0..N (Q_f = Q), R, G = blkdiag(w_Gx I, w_Gλ I, w_Gu I) and U likewise (C3+ adds
 /// the η block, weight `eta`, default the λ weight), targets `x_des`.
 pub fn tray_costs(g: &C3Gains, projection: Projection, m: usize, x_des: DVector<f64>) -> C3Costs {
-    let qd: Vec<f64> = g.q_q.effective().into_iter().chain(g.q_v.effective()).collect();
+    let qd: Vec<f64> = g
+        .q_q
+        .effective()
+        .into_iter()
+        .chain(g.q_v.effective())
+        .collect();
     let n = qd.len();
     let k = g.r.diag.len();
     let q = DMatrix::from_diagonal(&DVector::from_vec(qd));
@@ -500,7 +505,11 @@ pub fn tray_options(g: &C3Gains, projection: Projection) -> C3Options {
 }
 
 /// The tray MPC of a gains file with the given projection and target.
-pub fn tray_mpc(g: &C3Gains, projection: Projection, x_des: DVector<f64>) -> Result<TrayMpc, TaskError> {
+pub fn tray_mpc(
+    g: &C3Gains,
+    projection: Projection,
+    x_des: DVector<f64>,
+) -> Result<TrayMpc, TaskError> {
     let model = tray_model(g)?;
     let costs = tray_costs(g, projection, model.num_lambda(), x_des.clone());
     TrayMpc::new(

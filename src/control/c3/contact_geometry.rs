@@ -143,7 +143,8 @@ pub fn cylinder_box(cyl: &Cylinder, bx: &AaBox) -> PairGeometry {
                 on_b[axis] = face;
                 for o in 0..3 {
                     if o != axis {
-                        on_b[o] = on_b[o].clamp(bx.center[o] - bx.half[o], bx.center[o] + bx.half[o]);
+                        on_b[o] =
+                            on_b[o].clamp(bx.center[o] - bx.half[o], bx.center[o] + bx.half[o]);
                     }
                 }
                 best = Some(PairGeometry {

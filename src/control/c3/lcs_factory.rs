@@ -271,8 +271,7 @@ pub fn formulate(
                 .copy_from(&(&jt * &minv * jt.transpose() * dt));
             h.view_mut((r0, 0), (nc * nt, nu))
                 .copy_from(&(&jt * &lin.jf_u * dt));
-            c.rows_mut(r0, nc * nt)
-                .copy_from(&(&jt * &lin.d_v * dt));
+            c.rows_mut(r0, nc * nt).copy_from(&(&jt * &lin.d_v * dt));
             LcsKnot {
                 A: a,
                 B: b,

@@ -146,7 +146,10 @@ pub fn lemke(m: &DMatrix<f64>, q: &DVector<f64>) -> Result<DVector<f64>, LemkeEr
             // The tableau accumulates round-off; check the answer against the data.
             let w = m * &z + q;
             let worst = w.iter().fold(0.0f64, |a, &wi| a.max(-wi));
-            let comp = w.iter().zip(z.iter()).fold(0.0f64, |a, (&wi, &zi)| a.max(wi.min(zi).max(0.0)));
+            let comp = w
+                .iter()
+                .zip(z.iter())
+                .fold(0.0f64, |a, (&wi, &zi)| a.max(wi.min(zi).max(0.0)));
             if worst > 1e-8 * scale || comp > 1e-8 * scale {
                 return Err(LemkeError::Inaccurate {
                     violation: worst.max(comp),

@@ -177,7 +177,11 @@ impl RiccatiQp {
 
     /// Knot i's Hessian blocks (Hxx, Hwx, Hww) of yᵀHy without the cost-to-go, for the
     /// consensus weights g (diagonal over z).
-    fn knot_hessian(&self, i: usize, g: &DVector<f64>) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+    fn knot_hessian(
+        &self,
+        i: usize,
+        g: &DVector<f64>,
+    ) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
         let (n, m, k) = (self.n, self.m, self.k);
         let p = m + k;
         let mut hxx = self.q[i].clone();
@@ -206,14 +210,20 @@ impl RiccatiQp {
     }
 
     /// Knot i's linear terms (hx, hw) of 2hᵀy for targets t (over z) and weights g.
-    fn knot_linear(&self, i: usize, g: &DVector<f64>, t: &DVector<f64>) -> (DVector<f64>, DVector<f64>) {
+    fn knot_linear(
+        &self,
+        i: usize,
+        g: &DVector<f64>,
+        t: &DVector<f64>,
+    ) -> (DVector<f64>, DVector<f64>) {
         let (n, m, k) = (self.n, self.m, self.k);
         let mut hx = -(&self.q[i] * &self.x_des[i]);
         for j in 0..n {
             hx[j] -= g[j] * t[j];
         }
         let mut hw = DVector::zeros(m + k);
-        hw.rows_mut(m, k).copy_from(&(-(&self.r[i] * &self.u_bar[i])));
+        hw.rows_mut(m, k)
+            .copy_from(&(-(&self.r[i] * &self.u_bar[i])));
         for j in 0..m + k {
             hw[j] -= g[n + j] * t[n + j];
         }
@@ -270,7 +280,13 @@ impl RiccatiQp {
 
     /// The minimiser for per-knot linear terms (hx_i, hw_i), terminal linear term p_N, offsets
     /// d (if `affine`) and x0 / λ₀ (if `affine`, else zero).
-    fn solve_linear(&self, hx: &[DVector<f64>], hw: &[DVector<f64>], p_n: &DVector<f64>, affine: bool) -> Traj {
+    fn solve_linear(
+        &self,
+        hx: &[DVector<f64>],
+        hw: &[DVector<f64>],
+        p_n: &DVector<f64>,
+        affine: bool,
+    ) -> Traj {
         let nn = self.horizon;
         let (n, m, k) = (self.n, self.m, self.k);
         let mut ff: Vec<DVector<f64>> = vec![DVector::zeros(0); nn];
@@ -299,7 +315,7 @@ impl RiccatiQp {
             DVector::zeros(n)
         };
         let mut ys = Vec::with_capacity(nn);
-        for i in 0..nn {
+        for (i, kk) in ff.iter().enumerate() {
             let w = if i == 0 && self.lambda0.is_some() {
                 let l0 = if affine {
                     self.lambda0.clone().expect("pinned")
@@ -315,7 +331,7 @@ impl RiccatiQp {
                 w.rows_mut(m, k).copy_from(&u);
                 w
             } else {
-                &self.gain[i] * &x + &ff[i]
+                &self.gain[i] * &x + kk
             };
             let mut y = DVector::zeros(n + m + k);
             y.rows_mut(0, n).copy_from(&x);
@@ -370,22 +386,21 @@ impl RiccatiQp {
         let p_n = -(&self.q[nn] * &self.x_des[nn]);
         let mut y = self.solve_linear(&hx, &hw, &p_n, true);
         self.active_set(&mut y)?;
-        let z = y
-            .0
-            .iter()
-            .enumerate()
-            .map(|(i, yi)| {
-                if self.eta {
-                    let mut z = DVector::zeros(n + 2 * m + k);
-                    z.rows_mut(0, n + m + k).copy_from(yi);
-                    let eta = &self.ev[i] * yi + &self.c[i];
-                    z.rows_mut(n + m + k, m).copy_from(&eta);
-                    z
-                } else {
-                    yi.clone()
-                }
-            })
-            .collect();
+        let z =
+            y.0.iter()
+                .enumerate()
+                .map(|(i, yi)| {
+                    if self.eta {
+                        let mut z = DVector::zeros(n + 2 * m + k);
+                        z.rows_mut(0, n + m + k).copy_from(yi);
+                        let eta = &self.ev[i] * yi + &self.c[i];
+                        z.rows_mut(n + m + k, m).copy_from(&eta);
+                        z
+                    } else {
+                        yi.clone()
+                    }
+                })
+                .collect();
         Ok((z, y.1))
     }
 
@@ -404,7 +419,9 @@ impl RiccatiQp {
         let mut responses: Vec<Option<Traj>> = vec![None; nb];
         let mut active: Vec<usize> = Vec::new();
         let mut mult: Vec<f64> = Vec::new();
-        let slack = |y: &Traj, j: usize| Self::value(y, &self.bounds[j]) - self.bounds[j].sigma * self.bounds[j].value;
+        let slack = |y: &Traj, j: usize| {
+            Self::value(y, &self.bounds[j]) - self.bounds[j].sigma * self.bounds[j].value
+        };
         let axpy = |y: &mut Traj, s: f64, r: &Traj| {
             for (a, b) in y.0.iter_mut().zip(&r.0) {
                 a.axpy(s, b, 1.0);
@@ -440,7 +457,10 @@ impl RiccatiQp {
                 // ρ = S⁻¹ A_W r_p, S = A_W R_W.
                 let rho = if na > 0 {
                     let s = DMatrix::from_fn(na, na, |a, b| {
-                        Self::value(responses[active[b]].as_ref().expect("computed"), &self.bounds[active[a]])
+                        Self::value(
+                            responses[active[b]].as_ref().expect("computed"),
+                            &self.bounds[active[a]],
+                        )
                     });
                     let rhs = DVector::from_fn(na, |a, _| Self::value(rp, &self.bounds[active[a]]));
                     let s = (&s + s.transpose()) * 0.5;
@@ -458,7 +478,11 @@ impl RiccatiQp {
                 }
                 let cp = Self::value(&z, &self.bounds[p]);
                 let sp = slack(y, p);
-                let t1 = if cp > 1e-14 * scale.max(1.0) { -sp / cp } else { f64::INFINITY };
+                let t1 = if cp > 1e-14 * scale.max(1.0) {
+                    -sp / cp
+                } else {
+                    f64::INFINITY
+                };
                 let mut t2 = f64::INFINITY;
                 let mut block = None;
                 for a in 0..na {

@@ -408,7 +408,10 @@ fn qp_step_matches_clarabel() {
         let dense = step.solve_dense(0, &g, &t).unwrap();
         let reference = solve_reference(&step.qp);
         for i in 0..5 {
-            assert!((&dense.z[i] - &out.z[i]).amax() < 1e-6, "{projection:?} dense knot {i}");
+            assert!(
+                (&dense.z[i] - &out.z[i]).amax() < 1e-6,
+                "{projection:?} dense knot {i}"
+            );
         }
         assert_eq!(reference.status, QpStatus::Solved);
         for i in 0..5 {
@@ -642,7 +645,11 @@ fn riccati_vs_clarabel(
     assert_eq!(reference.status, QpStatus::Solved);
     let nz = step.nz;
     for (a, b) in dense.z.iter().zip(&out.z) {
-        assert!((a - b).amax() < 1e-6, "Riccati vs dense: {}", (a - b).amax());
+        assert!(
+            (a - b).amax() < 1e-6,
+            "Riccati vs dense: {}",
+            (a - b).amax()
+        );
     }
     let mut y = DVector::zeros(step.qp.n());
     for (i, z) in out.z.iter().enumerate() {
@@ -651,7 +658,11 @@ fn riccati_vs_clarabel(
     let nn = out.z.len();
     y.rows_mut(nn * nz, x0.len()).copy_from(&out.x_n);
     // Feasible for the dense problem, and the same optimum.
-    assert!(step.qp.max_violation(&y, 1e20) < 1e-7, "{}", step.qp.max_violation(&y, 1e20));
+    assert!(
+        step.qp.max_violation(&y, 1e20) < 1e-7,
+        "{}",
+        step.qp.max_violation(&y, 1e20)
+    );
     let (fr, fc) = (step.qp.objective(&y), step.qp.objective(&reference.x));
     assert!(fr <= fc + 1e-7 * fc.abs().max(1.0), "{fr} vs {fc}");
     Some((&y - &reference.x).amax())
@@ -685,7 +696,14 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
             .collect();
         let lcs = Lcs::new(knots, 0.1).unwrap();
         let projection = [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }][trial % 2];
-        let nz = n + m + k + if projection == Projection::C3Plus { m } else { 0 };
+        let nz = n
+            + m
+            + k
+            + if projection == Projection::C3Plus {
+                m
+            } else {
+                0
+            };
         let diag = |rng: &mut ChaCha8Rng, len: usize| {
             DMatrix::from_diagonal(&DVector::from_fn(len, |_, _| rng.random_range(0.1..3.0)))
         };
@@ -703,7 +721,13 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
             scale_lcs: false,
             u_min: Some(DVector::from_element(k, -0.3)),
             u_max: Some(DVector::from_element(k, 0.4)),
-            x_min: Some(DVector::from_fn(n, |i, _| if i % 2 == 0 { -0.5 } else { f64::NEG_INFINITY })),
+            x_min: Some(DVector::from_fn(n, |i, _| {
+                if i % 2 == 0 {
+                    -0.5
+                } else {
+                    f64::NEG_INFINITY
+                }
+            })),
             x_max: Some(DVector::from_element(n, 0.6)),
             ..C3Options::default()
         };
@@ -714,18 +738,31 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
         let u_prev: Vec<DVector<f64>> = (0..nn).map(|_| rand_vec(&mut rng, k, 0.3)).collect();
         let lambda0 = (trial % 3 == 0).then(|| rand_vec(&mut rng, m, 1.0).abs());
         // Count problems where bounds bind (the unconstrained optimum violates them).
-        let free = C3::new(c3.lcs.clone(), c3.costs.clone(), C3Options {
-            u_min: None,
-            u_max: None,
-            x_min: None,
-            x_max: None,
-            ..c3.options.clone()
-        })
+        let free = C3::new(
+            c3.lcs.clone(),
+            c3.costs.clone(),
+            C3Options {
+                u_min: None,
+                u_max: None,
+                x_min: None,
+                x_max: None,
+                ..c3.options.clone()
+            },
+        )
         .unwrap();
         let mut fs = QpStep::new(&free.lcs, &free.options);
-        fs.setup(&free.lcs, &free.costs, &free.options, &x0, lambda0.as_ref(), Some(&u_prev));
+        fs.setup(
+            &free.lcs,
+            &free.costs,
+            &free.options,
+            &x0,
+            lambda0.as_ref(),
+            Some(&u_prev),
+        );
         let fo = fs.solve(0, &g, &t).unwrap();
-        let binding = fo.z.iter().any(|z| z.rows(n + m, k).iter().any(|&u| !(-0.3..=0.4).contains(&u)));
+        let binding =
+            fo.z.iter()
+                .any(|z| z.rows(n + m, k).iter().any(|&u| !(-0.3..=0.4).contains(&u)));
         match riccati_vs_clarabel(&c3, &x0, lambda0.as_ref(), Some(&u_prev), &g, &t) {
             Some(diff) => {
                 solved += 1;
@@ -736,7 +773,10 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
         }
     }
     eprintln!("{solved} solved ({active_seen} with active bounds), {infeasible} infeasible");
-    assert!(solved >= 20 && active_seen >= 10, "{solved} solved, {active_seen} active");
+    assert!(
+        solved >= 20 && active_seen >= 10,
+        "{solved} solved, {active_seen} active"
+    );
 }
 
 #[test]
@@ -755,15 +795,34 @@ fn riccati_qp_step_matches_clarabel_on_the_tray_lcs() {
     assert_eq!((n, m, k), (19, 28, 3));
     let mut rng = ChaCha8Rng::seed_from_u64(12);
     for projection in [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }] {
-        let qd: Vec<f64> = [150.0, 150.0, 150.0, 0.0, 1.0, 1.0, 0.0, 15000.0, 15000.0, 15000.0]
-            .into_iter()
-            .chain([5.0, 5.0, 15.0, 10.0, 10.0, 1.0, 5.0, 5.0, 5.0])
-            .map(|v| 50.0 * v)
-            .collect();
+        let qd: Vec<f64> = [
+            150.0, 150.0, 150.0, 0.0, 1.0, 1.0, 0.0, 15000.0, 15000.0, 15000.0,
+        ]
+        .into_iter()
+        .chain([5.0, 5.0, 15.0, 10.0, 10.0, 1.0, 5.0, 5.0, 5.0])
+        .map(|v| 50.0 * v)
+        .collect();
         let q = DMatrix::from_diagonal(&DVector::from_vec(qd));
         let r = DMatrix::from_diagonal(&DVector::from_vec(vec![7.5, 7.5, 5.0]));
-        let nz = n + m + k + if projection == Projection::C3Plus { m } else { 0 };
-        let g = DVector::from_fn(nz, |i, _| if i < n { 0.1 } else if i < n + m { 10.0 } else if i < n + m + k { 0.1 } else { 10.0 });
+        let nz = n
+            + m
+            + k
+            + if projection == Projection::C3Plus {
+                m
+            } else {
+                0
+            };
+        let g = DVector::from_fn(nz, |i, _| {
+            if i < n {
+                0.1
+            } else if i < n + m {
+                10.0
+            } else if i < n + m + k {
+                0.1
+            } else {
+                10.0
+            }
+        });
         let mut xd = x.clone();
         xd[0] = 0.45;
         xd[7] = 0.45;
@@ -789,8 +848,8 @@ fn riccati_qp_step_matches_clarabel_on_the_tray_lcs() {
                     v
                 })
                 .collect();
-            let diff = riccati_vs_clarabel(&c3, &x, None, None, &(&g * scale), &t)
-                .expect("feasible");
+            let diff =
+                riccati_vs_clarabel(&c3, &x, None, None, &(&g * scale), &t).expect("feasible");
             assert!(diff < 1e-6, "{projection:?} ×{scale}: {diff}");
         }
     }

@@ -25,8 +25,8 @@
 //! set proportional to the angle-axis orientation error.
 
 use super::contact_geometry::{
-    cylinder_box, quat_rate_map, rotation, skew, sphere_cylinder, unit_quaternion, AaBox,
-    Cylinder, PairGeometry,
+    cylinder_box, quat_rate_map, rotation, skew, sphere_cylinder, unit_quaternion, AaBox, Cylinder,
+    PairGeometry,
 };
 use super::lcs::Lcs;
 use super::lcs_factory::{formulate, ContactJacobian, ContactModel, Linearization};
@@ -122,7 +122,9 @@ impl TrayModel {
         ];
         for (what, v) in pos {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(C3Error::Setting(format!("tray model {what} must be > 0, got {v}")));
+                return Err(C3Error::Setting(format!(
+                    "tray model {what} must be > 0, got {v}"
+                )));
             }
         }
         for (what, v) in [
@@ -132,7 +134,9 @@ impl TrayModel {
             ("mu_wall", self.mu_wall),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
-                return Err(C3Error::Setting(format!("tray model {what} must be >= 0, got {v}")));
+                return Err(C3Error::Setting(format!(
+                    "tray model {what} must be >= 0, got {v}"
+                )));
             }
         }
         if self.friction_directions < 2 {
@@ -212,7 +216,12 @@ impl TrayModel {
     }
 
     /// Free accelerations f(q, v, u) = v̇ without contact.
-    pub fn accelerations(&self, q: &DVector<f64>, v: &DVector<f64>, u: &DVector<f64>) -> DVector<f64> {
+    pub fn accelerations(
+        &self,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+        u: &DVector<f64>,
+    ) -> DVector<f64> {
         let iw = self.world_inertia(&Vector4::new(q[3], q[4], q[5], q[6]));
         let w = Vector3::new(v[3], v[4], v[5]);
         let wdot = -iw.try_inverse().expect("inertia is positive") * w.cross(&(iw * w));
@@ -240,7 +249,8 @@ impl TrayModel {
             np[(6 + i, 7 + i)] = 1.0;
         }
         n.view_mut((3, 3), (4, 3)).copy_from(&nquat);
-        np.view_mut((3, 3), (3, 4)).copy_from(&(nquat.transpose() * 4.0));
+        np.view_mut((3, 3), (3, 4))
+            .copy_from(&(nquat.transpose() * 4.0));
         (n, np)
     }
 
@@ -327,7 +337,11 @@ impl TrayModel {
 /// flipped into the hemisphere of the current one, and, if `orientation_gain` is given, the
 /// target tray angular velocity k·θ·axis of the rotation from the current orientation to the
 /// target (world frame).
-pub fn tray_target(x: &DVector<f64>, x_des: &DVector<f64>, orientation_gain: Option<f64>) -> DVector<f64> {
+pub fn tray_target(
+    x: &DVector<f64>,
+    x_des: &DVector<f64>,
+    orientation_gain: Option<f64>,
+) -> DVector<f64> {
     let mut t = x_des.clone();
     let cur = Vector4::new(x[3], x[4], x[5], x[6]);
     let mut des = Vector4::new(x_des[3], x_des[4], x_des[5], x_des[6]);

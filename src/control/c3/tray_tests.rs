@@ -114,7 +114,8 @@ fn sphere_cylinder_distance_normal_and_witnesses() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let (rr, h, rad) = (0.228, 0.011, 0.001);
     for trial in 0..400 {
-        let rot = UnitQuaternion::from_scaled_axis(rand_unit(&mut rng) * rng.random_range(0.0..0.6));
+        let rot =
+            UnitQuaternion::from_scaled_axis(rand_unit(&mut rng) * rng.random_range(0.0..0.6));
         let cyl = Cylinder {
             center: Vector3::new(0.6, 0.05, 0.49),
             rotation: rot.to_rotation_matrix().into_inner(),
@@ -130,7 +131,10 @@ fn sphere_cylinder_distance_normal_and_witnesses() {
         let p = cyl.center + cyl.rotation * pb;
         let g = sphere_cylinder(&p, rad, &cyl);
         // Witnesses: A's is the sphere point along −n; their difference is φ n.
-        assert!((g.on_a - g.on_b - g.normal * g.phi).norm() < 1e-12, "trial {trial}");
+        assert!(
+            (g.on_a - g.on_b - g.normal * g.phi).norm() < 1e-12,
+            "trial {trial}"
+        );
         assert!((g.normal.norm() - 1.0).abs() < 1e-12);
         // B's witness is on the cylinder surface.
         let wb = cyl.rotation.transpose() * (g.on_b - cyl.center);
@@ -140,14 +144,19 @@ fn sphere_cylinder_distance_normal_and_witnesses() {
         // The distance is the true (signed) distance: ∇φ = n away from the medial set.
         let fd = |e: Vector3<f64>| {
             let s = 1e-7;
-            (sphere_cylinder(&(p + e * s), rad, &cyl).phi - sphere_cylinder(&(p - e * s), rad, &cyl).phi)
+            (sphere_cylinder(&(p + e * s), rad, &cyl).phi
+                - sphere_cylinder(&(p - e * s), rad, &cyl).phi)
                 / (2.0 * s)
         };
         let grad = Vector3::new(fd(Vector3::x()), fd(Vector3::y()), fd(Vector3::z()));
         let inside = g.phi + rad < 0.0;
         let (d_side, d_cap) = (rr - (pb.x * pb.x + pb.y * pb.y).sqrt(), h - pb.z.abs());
         if !inside || (d_side - d_cap).abs() > 1e-5 {
-            assert!((grad - g.normal).norm() < 1e-5, "trial {trial}: {grad} vs {}", g.normal);
+            assert!(
+                (grad - g.normal).norm() < 1e-5,
+                "trial {trial}: {grad} vs {}",
+                g.normal
+            );
         }
         // Outside, φ + r is the distance to the nearest of many sampled surface points.
         // (Grid: 1 mm along the rim, 1.1 mm radially, 2.2 mm axially; every 4th trial.)
@@ -163,7 +172,8 @@ fn sphere_cylinder_distance_normal_and_witnesses() {
                 for j in 0..=200 {
                     let rj = rr * j as f64 / 200.0;
                     for z in [-h, h] {
-                        best = best.min((Vector3::new(rj * th.cos(), rj * th.sin(), z) - pb).norm());
+                        best =
+                            best.min((Vector3::new(rj * th.cos(), rj * th.sin(), z) - pb).norm());
                     }
                 }
             }
@@ -200,11 +210,17 @@ fn cylinder_box_matches_sampled_rim_against_the_wall() {
         for i in 0..20000 {
             let th = std::f64::consts::TAU * i as f64 / 20000.0;
             for z in [-0.011, 0.011] {
-                let p = cyl.center + cyl.rotation * Vector3::new(0.228 * th.cos(), 0.228 * th.sin(), z);
+                let p =
+                    cyl.center + cyl.rotation * Vector3::new(0.228 * th.cos(), 0.228 * th.sin(), z);
                 ymax = ymax.max(p.y);
             }
         }
-        assert!((g.phi - (0.26 - ymax)).abs() < 1e-6, "trial {trial}: {} vs {}", g.phi, 0.26 - ymax);
+        assert!(
+            (g.phi - (0.26 - ymax)).abs() < 1e-6,
+            "trial {trial}: {} vs {}",
+            g.phi,
+            0.26 - ymax
+        );
         assert!((g.normal - Vector3::new(0.0, -1.0, 0.0)).norm() < 1e-15);
         assert!((g.on_b.y - 0.26).abs() < 1e-15);
     }
@@ -215,7 +231,8 @@ fn quaternion_maps_match_the_exponential_map() {
     let mut rng = ChaCha8Rng::seed_from_u64(4);
     let m = model();
     for _ in 0..50 {
-        let quat = UnitQuaternion::from_scaled_axis(rand_unit(&mut rng) * rng.random_range(0.0..3.0));
+        let quat =
+            UnitQuaternion::from_scaled_axis(rand_unit(&mut rng) * rng.random_range(0.0..3.0));
         let x = state([0.5, 0.0, 0.45], quat, [0.7, 0.0, 0.49], [0.0; 9]);
         let q = x.rows(0, NQ).into_owned();
         let (n, np) = m.velocity_maps(&q);
@@ -230,13 +247,21 @@ fn quaternion_maps_match_the_exponential_map() {
 }
 
 /// Body-fixed world positions of a contact's two witness points after moving by v for h.
-fn witness_motion(m: &TrayModel, q: &DVector<f64>, v: &DVector<f64>, c: usize, h: f64) -> Vector3<f64> {
+fn witness_motion(
+    m: &TrayModel,
+    q: &DVector<f64>,
+    v: &DVector<f64>,
+    c: usize,
+    h: f64,
+) -> Vector3<f64> {
     let contacts = m.contacts(q);
     let g = contacts[c].geometry;
     let cyl = m.tray_cylinder(q);
     let q2 = advance(q, v, h);
     let cyl2 = m.tray_cylinder(&q2);
-    let on_tray = |p: &Vector3<f64>| cyl2.center + cyl2.rotation * (cyl.rotation.transpose() * (p - cyl.center));
+    let on_tray = |p: &Vector3<f64>| {
+        cyl2.center + cyl2.rotation * (cyl.rotation.transpose() * (p - cyl.center))
+    };
     let ne = m.ee_points.len();
     let ns = m.support_points.len();
     let ee_shift = Vector3::new(q2[0] - q[0], q2[1] - q[1], q2[2] - q[2]);
@@ -264,9 +289,17 @@ fn contact_jacobians_match_finite_differences() {
             rng.random_range(-1.0..1.0),
         );
         let x = state(
-            [rng.random_range(0.5..0.7), rng.random_range(-0.05..0.05), rng.random_range(0.44..0.48)],
+            [
+                rng.random_range(0.5..0.7),
+                rng.random_range(-0.05..0.05),
+                rng.random_range(0.44..0.48),
+            ],
             quat,
-            [rng.random_range(0.6..0.7), rng.random_range(-0.02..0.02), 0.49],
+            [
+                rng.random_range(0.6..0.7),
+                rng.random_range(-0.02..0.02),
+                0.49,
+            ],
             [0.0; 9],
         );
         let q = x.rows(0, NQ).into_owned();
@@ -275,22 +308,35 @@ fn contact_jacobians_match_finite_differences() {
         assert_eq!(contacts.len(), 8);
         for (c, ct) in contacts.iter().enumerate() {
             let h = 1e-6;
-            let fd = (witness_motion(&m, &q, &v, c, h) - witness_motion(&m, &q, &v, c, -h)) / (2.0 * h);
+            let fd =
+                (witness_motion(&m, &q, &v, c, h) - witness_motion(&m, &q, &v, c, -h)) / (2.0 * h);
             let jv = &ct.j_rel * &v;
             assert!((jv - fd).amax() < 1e-7, "trial {trial} contact {c}");
             // φ̇ = n·J_rel v (away from feature switches).
             let dphi = (m.contacts(&advance(&q, &v, h))[c].geometry.phi
                 - m.contacts(&advance(&q, &v, -h))[c].geometry.phi)
                 / (2.0 * h);
-            let jn = ct.geometry.normal.dot(&Vector3::from_iterator((&ct.j_rel * &v).iter().copied()));
-            assert!((dphi - jn).abs() < 1e-5, "trial {trial} contact {c}: {dphi} vs {jn}");
+            let jn = ct
+                .geometry
+                .normal
+                .dot(&Vector3::from_iterator((&ct.j_rel * &v).iter().copied()));
+            assert!(
+                (dphi - jn).abs() < 1e-5,
+                "trial {trial} contact {c}: {dphi} vs {jn}"
+            );
         }
     }
 }
 
 /// The semi-implicit Euler step of the nonlinear model without contact, with the velocity map
 /// N frozen at `q_star` (as the LCS does, c3.md §8.12).
-fn free_step(m: &TrayModel, x: &DVector<f64>, u: &DVector<f64>, dt: f64, q_star: &DVector<f64>) -> DVector<f64> {
+fn free_step(
+    m: &TrayModel,
+    x: &DVector<f64>,
+    u: &DVector<f64>,
+    dt: f64,
+    q_star: &DVector<f64>,
+) -> DVector<f64> {
     let q = x.rows(0, NQ).into_owned();
     let v = x.rows(NQ, NV).into_owned();
     let vn = &v + m.accelerations(&q, &v, u) * dt;
@@ -364,12 +410,21 @@ fn anitescu_reference(m: &TrayModel, x: &DVector<f64>, u: &DVector<f64>, dt: f64
 }
 
 /// The LCS step (Lemke) vs the reference: v⁺ and q⁺ = q + dt N v⁺.
-fn check_step(m: &TrayModel, x: &DVector<f64>, u: &DVector<f64>, dt: f64, what: &str) -> (DVector<f64>, DVector<f64>) {
+fn check_step(
+    m: &TrayModel,
+    x: &DVector<f64>,
+    u: &DVector<f64>,
+    dt: f64,
+    what: &str,
+) -> (DVector<f64>, DVector<f64>) {
     let lcs = m.lcs(x, 1, dt).unwrap();
     let (xn, lam) = lcs.simulate(x, u).unwrap();
     let v_ref = anitescu_reference(m, x, u, dt);
     let vn = xn.rows(NQ, NV).into_owned();
-    assert!((&vn - &v_ref).amax() < 1e-6, "{what}: LCS v⁺ {vn} vs reference {v_ref}");
+    assert!(
+        (&vn - &v_ref).amax() < 1e-6,
+        "{what}: LCS v⁺ {vn} vs reference {v_ref}"
+    );
     let (n, _) = m.velocity_maps(&x.rows(0, NQ).into_owned());
     let q_ref = x.rows(0, NQ) + &n * &v_ref * dt;
     assert!((xn.rows(0, NQ) - q_ref).amax() < 1e-7, "{what}");
@@ -383,7 +438,12 @@ fn check_step(m: &TrayModel, x: &DVector<f64>, u: &DVector<f64>, dt: f64, what: 
 
 /// Tray resting on the supports at (0.65, 0), EE points touching its bottom.
 fn resting(v: [f64; 9], ee_dz: f64) -> DVector<f64> {
-    state([0.65, 0.0, 0.474 + ee_dz], UnitQuaternion::identity(), [0.65, 0.0, 0.490], v)
+    state(
+        [0.65, 0.0, 0.474 + ee_dz],
+        UnitQuaternion::identity(),
+        [0.65, 0.0, 0.490],
+        v,
+    )
 }
 
 #[test]
@@ -399,7 +459,10 @@ fn one_step_prediction_resting() {
         assert!((xn.rows(0, NQ) - x.rows(0, NQ)).amax() < 1e-10);
         let ee: f64 = lam.rows(0, 12).sum();
         let sup: f64 = lam.rows(12, 16).sum();
-        assert!((ee - 2.0).abs() < 1e-6 && (sup - (G - 2.0)).abs() < 1e-6, "{ee} {sup}");
+        assert!(
+            (ee - 2.0).abs() < 1e-6 && (sup - (G - 2.0)).abs() < 1e-6,
+            "{ee} {sup}"
+        );
     }
 }
 
@@ -417,7 +480,11 @@ fn one_step_prediction_sliding() {
         // m(g dt + v_z⁺), so v_x⁺ = (v_x − μ g dt)/(1 + μ²) exactly.
         let mu = 0.1;
         let vx = (0.3 - mu * G * dt) / (1.0 + mu * mu);
-        assert!((xn[NQ + 6] - vx).abs() < 1e-9, "dt {dt}: {} vs {vx}", xn[NQ + 6]);
+        assert!(
+            (xn[NQ + 6] - vx).abs() < 1e-9,
+            "dt {dt}: {} vs {vx}",
+            xn[NQ + 6]
+        );
         assert!((xn[NQ + 8] - mu * vx).abs() < 1e-9);
         assert!(xn.rows(NQ + 3, 3).amax() < 1e-9, "no rotation");
         assert!(lam.rows(0, 12).amax() == 0.0);
@@ -451,7 +518,12 @@ fn one_step_prediction_tilted_with_the_end_effector_pushing_sideways() {
     // A generic configuration: tray tilted 3°, end effector under it pushing up and sideways.
     let m = model();
     let quat = UnitQuaternion::from_euler_angles(0.05, 0.02, 0.3);
-    let mut x = state([0.62, 0.01, 0.47], quat, [0.65, 0.0, 0.491], [0.05, -0.02, 0.1, 0.0, 0.1, 0.0, 0.02, 0.0, -0.05]);
+    let mut x = state(
+        [0.62, 0.01, 0.47],
+        quat,
+        [0.65, 0.0, 0.491],
+        [0.05, -0.02, 0.1, 0.0, 0.1, 0.0, 0.02, 0.0, -0.05],
+    );
     // Put the nearest end-effector point just touching.
     let phi = m.contacts(&x.rows(0, NQ).into_owned())[..3]
         .iter()
@@ -484,15 +556,28 @@ fn stewart_trinkle_rests_and_counts() {
     let (xn, lam) = lcs.simulate(&x, &u).unwrap();
     let lt: f64 = lam.rows(14, 28).sum();
     let ln: f64 = lam.rows(7, 7).sum();
-    assert!((lt - 0.1 * ln).abs() < 1e-6 * ln.max(1.0), "{lt} vs {}", 0.1 * ln);
+    assert!(
+        (lt - 0.1 * ln).abs() < 1e-6 * ln.max(1.0),
+        "{lt} vs {}",
+        0.1 * ln
+    );
     assert!((ln - G).abs() < 1e-6, "{ln}");
-    assert!((xn[NQ + 6] - (0.3 - 0.1 * G * 0.01)).abs() < 1e-6, "{}", xn[NQ + 6]);
+    assert!(
+        (xn[NQ + 6] - (0.3 - 0.1 * G * 0.01)).abs() < 1e-6,
+        "{}",
+        xn[NQ + 6]
+    );
     assert!(xn[NQ + 8].abs() < 1e-9, "no lift-off");
 }
 
 #[test]
 fn tray_target_flips_the_hemisphere_and_sets_the_angular_velocity() {
-    let des = state([0.55, 0.0, 0.469], UnitQuaternion::identity(), [0.55, 0.0, 0.485], [0.0; 9]);
+    let des = state(
+        [0.55, 0.0, 0.469],
+        UnitQuaternion::identity(),
+        [0.55, 0.0, 0.485],
+        [0.0; 9],
+    );
     let cur_q = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_4);
     let mut cur = state([0.55, 0.0, 0.469], cur_q, [0.55, 0.02, 0.485], [0.0; 9]);
     // The same rotation with the other sign.
@@ -500,9 +585,15 @@ fn tray_target_flips_the_hemisphere_and_sets_the_angular_velocity() {
         cur[i] = -cur[i];
     }
     let t = tray_target(&cur, &des, Some(2.0));
-    assert!((t[3] + 1.0).abs() < 1e-15, "flipped to the current hemisphere");
+    assert!(
+        (t[3] + 1.0).abs() < 1e-15,
+        "flipped to the current hemisphere"
+    );
     let w = t.rows(NQ + 3, 3);
-    assert!((w - Vector3::new(0.0, 0.0, -2.0 * std::f64::consts::FRAC_PI_4)).amax() < 1e-12, "{w}");
+    assert!(
+        (w - Vector3::new(0.0, 0.0, -2.0 * std::f64::consts::FRAC_PI_4)).amax() < 1e-12,
+        "{w}"
+    );
     // Without a gain the velocity target is kept.
     let t = tray_target(&cur, &des, None);
     assert!(t.rows(NQ, NV).amax() == 0.0);

@@ -1,0 +1,132 @@
+//! `ctl inspect tray-plan GAINS.toml --x0 .. --target ..`: one open-loop C3 plan of the tray
+//! MPC (Diss. §5.4–5.5) from a gains file with a `[c3.model]` section — the LCS linearised at
+//! x0, the Table 5.3/5.4 costs, the 5.7.6 target handling — printed as JSON: per knot the
+//! time and the plan's state, input and total normal force per contact (the plan C3 returns,
+//! z_sol: with `end_on_qp_step = false` u and λ come from the last projection, so λ is
+//! complementary), the final QP's values (`*_qp`: λ there is not constrained to be ≥ 0 and is
+//! consistent with the rest only as far as the ADMM has converged), and the solve statistics. States are
+//! given by the names of `[c3.lcs]` on top of the zero state with an identity tray quaternion
+//! (`ee_x=0.55,ee_z=0.45,tray_x=0.7,tray_z=0.49`) or as all 19 values.
+
+use super::inspect::parse_vec;
+use crate::config;
+use crate::control::c3::lcs_factory::ContactModel;
+use crate::control::c3::tray::NX;
+use crate::control::c3::Projection;
+use crate::task::c3::tray_mpc;
+use nalgebra::DVector;
+use serde_json::json;
+use std::path::Path;
+use std::process::ExitCode;
+
+/// Runs `ctl inspect tray-plan`.
+pub(super) fn run(gains: &Path, x0: &str, target: &str, projection: &str) -> ExitCode {
+    let g = match config::load_gains(gains) {
+        Ok(g) => g,
+        Err(e) => {
+            eprint!("{}", config::render_all(&e));
+            return ExitCode::from(2);
+        }
+    };
+    let Some(c3g) = g.c3 else {
+        eprintln!("error: {} has no [c3] section", gains.display());
+        return ExitCode::from(2);
+    };
+    let projection = match projection {
+        "c3plus" => Projection::C3Plus,
+        "qp" => Projection::Qp { alpha: 0.01 },
+        "miqp" => Projection::Miqp { big_m: 1000.0 },
+        other => {
+            eprintln!("error: --projection `{other}`: expected c3plus, qp or miqp");
+            return ExitCode::from(2);
+        }
+    };
+    let names: Vec<String> = c3g
+        .lcs
+        .positions
+        .iter()
+        .chain(&c3g.lcs.velocities)
+        .cloned()
+        .collect();
+    if names.len() != NX {
+        eprintln!(
+            "error: [c3.lcs] names {} coordinates, the tray LCS has {NX}",
+            names.len()
+        );
+        return ExitCode::from(2);
+    }
+    let mut base = DVector::zeros(NX);
+    base[3] = 1.0;
+    let (mut x, mut xd) = (base.clone(), base);
+    for (what, text, v) in [("--x0", x0, &mut x), ("--target", target, &mut xd)] {
+        if let Err(e) = parse_vec(text, &names, v) {
+            eprintln!("error: {what}: {e}");
+            return ExitCode::from(2);
+        }
+    }
+    let mut mpc = match tray_mpc(&c3g, projection, xd) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let plan = match mpc.solve(&x) {
+        Ok(p) => p.clone(),
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let model = mpc.model();
+    let rays = match model.contact_model {
+        ContactModel::Anitescu => 2 * model.friction_directions,
+        ContactModel::StewartTrinkle => 0,
+    };
+    let nc = model.num_contacts();
+    let m = model.num_lambda();
+    let normal = |l: &DVector<f64>| -> Vec<f64> {
+        if rays > 0 {
+            (0..nc).map(|c| l.rows(c * rays, rays).sum()).collect()
+        } else {
+            l.rows(nc, nc).iter().copied().collect()
+        }
+    };
+    let knots: Vec<_> = (0..plan.z.len())
+        .map(|i| {
+            let z = &plan.z[i];
+            json!({
+                "t": i as f64 * c3g.dt,
+                "x": z.rows(0, NX).as_slice(),
+                "u": z.rows(NX + m, 3).as_slice(),
+                "normal_force": normal(&z.rows(NX, m).into_owned()),
+                "x_qp": plan.x[i].as_slice(),
+                "u_qp": plan.u[i].as_slice(),
+                "normal_force_qp": normal(&plan.lambda[i]),
+            })
+        })
+        .collect();
+    let s = mpc.c3().stats();
+    let out = json!({
+        "gains": gains.display().to_string(),
+        "projection": projection.name(),
+        "state_names": names,
+        "horizon": c3g.n,
+        "dt": c3g.dt,
+        "contacts": nc,
+        "x_final": plan.x.last().map(|x| x.as_slice().to_vec()),
+        "knots": knots,
+        "fallback": plan.fallback,
+        "solve_time_us": s.total_time * 1e6,
+        "qp_time_us": s.qp_time * 1e6,
+        "projection_time_us": s.projection_time * 1e6,
+        "projection_nodes": s.projection_nodes,
+        "consensus_residual": s.consensus_residual,
+    });
+    println!("{}", serde_json::to_string_pretty(&out).expect("json"));
+    if plan.fallback {
+        eprintln!("warning: the solve failed ({:?}); the plan is the fallback", s.failure);
+        return ExitCode::from(1);
+    }
+    ExitCode::SUCCESS
+}
