@@ -237,11 +237,22 @@ fn ctl_inspect_tray_plan_prints_the_open_loop_plan() {
         assert_eq!(f.len(), 7);
         assert!(f.iter().all(|&f| f >= -1e-9), "{f:?}");
         let u: Vec<f64> = serde_json::from_value(k["u"].clone()).unwrap();
-        assert!(u[2] >= -1e-9 && u[2] <= 30.0 + 1e-9 && u[0].abs() <= 10.0 + 1e-9, "{u:?}");
+        assert!(
+            u[2] >= -1e-9 && u[2] <= 30.0 + 1e-9 && u[0].abs() <= 10.0 + 1e-9,
+            "{u:?}"
+        );
     }
     // Bad input names the coordinate.
     let o = ctl()
-        .args(["inspect", "tray-plan", "gains/tray_c3.toml", "--x0", "ee_q=1", "--target", "ee_x=0.5"])
+        .args([
+            "inspect",
+            "tray-plan",
+            "gains/tray_c3.toml",
+            "--x0",
+            "ee_q=1",
+            "--target",
+            "ee_x=0.5",
+        ])
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));

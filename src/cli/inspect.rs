@@ -60,7 +60,11 @@ pub enum InspectCommand {
     },
 }
 
-pub(super) fn parse_vec(text: &str, names: &[String], base: &mut DVector<f64>) -> Result<(), String> {
+pub(super) fn parse_vec(
+    text: &str,
+    names: &[String],
+    base: &mut DVector<f64>,
+) -> Result<(), String> {
     if text.contains('=') {
         for item in text.split(',').filter(|s| !s.trim().is_empty()) {
             let (k, val) = item

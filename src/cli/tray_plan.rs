@@ -125,7 +125,10 @@ pub(super) fn run(gains: &Path, x0: &str, target: &str, projection: &str) -> Exi
     });
     println!("{}", serde_json::to_string_pretty(&out).expect("json"));
     if plan.fallback {
-        eprintln!("warning: the solve failed ({:?}); the plan is the fallback", s.failure);
+        eprintln!(
+            "warning: the solve failed ({:?}); the plan is the fallback",
+            s.failure
+        );
         return ExitCode::from(1);
     }
     ExitCode::SUCCESS

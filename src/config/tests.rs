@@ -347,3 +347,25 @@ fn parse_set_splits_at_the_first_equals() {
     assert!(parse_set("novalue").is_err());
     assert!(parse_set("=1").is_err());
 }
+
+#[test]
+fn tray_model_section_is_checked() {
+    let text = std::fs::read_to_string(repo("gains/tray_c3.toml")).expect("read");
+    let g = load_gains(repo("gains/tray_c3.toml")).expect("valid");
+    let m = g.c3.expect("c3").model.expect("[c3.model]");
+    assert_eq!((m.ee_points.len(), m.support_points.len()), (3, 4));
+    assert_eq!((m.ee_mass, m.tray_mass, m.tray_radius), (0.37, 1.0, 0.228));
+    let bad = text
+        .replace("friction_directions = 2", "friction_directions = 1")
+        .replace("tray_supports = 0.1", "tray_support = 0.1")
+        .replace("ee_mass = 0.37", "ee_mass = -0.37");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let path = dir.path().join("tray_bad.toml");
+    std::fs::write(&path, bad).expect("write");
+    let e = load_gains(&path).expect_err("bad model");
+    let msgs = messages(&e).join("\n");
+    assert!(msgs.contains("friction_directions"), "{msgs}");
+    assert!(msgs.contains("tray_supports"), "{msgs}");
+    assert!(msgs.contains("ee_mass"), "{msgs}");
+    assert!(msgs.contains("tray_bad.toml"), "{msgs}");
+}
