@@ -24,7 +24,7 @@
 //!   state; OSC tick times.
 
 use super::controller::Controller;
-use super::osc::time_stats;
+use super::osc::{distribute_velocity_errors, solve_to_plant, stack_active_objectives, time_stats};
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::LoadedTask;
 use crate::config::RobotConfig;
@@ -385,17 +385,7 @@ impl JumpController {
             t_impact: self.fsm.nearest_impact(t),
             distance: None,
         };
-        let mut ny = 0;
-        for (k, ev) in self.osc.evaluations().iter().enumerate() {
-            let Some(r) = &self.input.references[k] else {
-                continue;
-            };
-            for d in 0..ev.dim {
-                self.jy.row_mut(ny + d).copy_from(&ev.j.row(d));
-                self.ydot_err[ny + d] = r.ydot[d] - ev.ydot[d];
-            }
-            ny += ev.dim;
-        }
+        let ny = stack_active_objectives(&self.osc, &self.input, &mut self.jy, &mut self.ydot_err);
         let needs = self.impact.needs_projection(&timing);
         if needs {
             let data = self.osc.data();
@@ -427,34 +417,22 @@ impl JumpController {
             ydot_err: self.ydot_err.rows(0, ny),
         };
         let ok = self.impact.update(&timing, &input).is_ok();
-        let mut row = 0;
-        for (k, ev) in self.osc.evaluations().iter().enumerate() {
-            if self.input.references[k].is_none() {
-                self.input.vel_err[k] = None;
-                continue;
-            }
-            let e = self.impact.ydot_error();
-            let slot = self.input.vel_err[k].get_or_insert_with(|| DVector::zeros(ev.dim));
-            for d in 0..ev.dim {
-                slot[d] = if ok {
-                    e[row + d]
-                } else {
-                    self.ydot_err[row + d]
-                };
-            }
-            row += ev.dim;
-        }
+        distribute_velocity_errors(
+            &self.osc,
+            &mut self.input,
+            ok.then(|| self.impact.ydot_error()),
+            &self.ydot_err,
+        );
 
         self.osc.build(&self.v, &self.input);
-        match self.qp.solve(&self.osc.qp) {
-            Ok(x) => {
-                self.osc.read_solution(&x, &self.input);
-                let u = self.osc.torques();
-                for (k, idx) in self.to_plant.iter().enumerate() {
-                    self.u[k] = idx.map_or(0.0, |i| u[i]);
-                }
-            }
-            Err(_) => self.failures += 1,
+        if !solve_to_plant(
+            &mut self.osc,
+            &mut self.qp,
+            &self.input,
+            &self.to_plant,
+            &mut self.u,
+        ) {
+            self.failures += 1;
         }
 
         // Metrics.

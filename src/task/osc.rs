@@ -364,19 +364,85 @@ impl OscController {
         }
         self.osc.update(&self.q, &self.v, &self.input);
         self.osc.build(&self.v, &self.input);
-        match self.qp.solve(&self.osc.qp) {
-            Ok(x) => {
-                self.osc.read_solution(&x, &self.input);
-                self.status = Some(OscStatus::Solved);
-                let u = self.osc.torques();
-                for (k, idx) in self.to_plant.iter().enumerate() {
-                    self.u[k] = idx.map_or(0.0, |i| u[i]);
-                }
-            }
-            Err(_) => {
-                self.failures += 1;
-                self.status = Some(OscStatus::Failed);
-            }
+        if solve_to_plant(
+            &mut self.osc,
+            &mut self.qp,
+            &self.input,
+            &self.to_plant,
+            &mut self.u,
+        ) {
+            self.status = Some(OscStatus::Solved);
+        } else {
+            self.failures += 1;
+            self.status = Some(OscStatus::Failed);
         }
+    }
+}
+
+/// Solves the QP last built into `osc` and writes the torques in plant actuator order into `u`
+/// (`to_plant[k]`: the OSC actuator driving plant actuator k, or none: 0). On a solver failure
+/// `u` keeps the previous tick's torques and `false` is returned.
+pub(crate) fn solve_to_plant(
+    osc: &mut Osc,
+    qp: &mut OscQpSolver,
+    input: &TickInput,
+    to_plant: &[Option<usize>],
+    u: &mut [f64],
+) -> bool {
+    match qp.solve(&osc.qp) {
+        Ok(x) => {
+            osc.read_solution(&x, input);
+            let t = osc.torques();
+            for (k, idx) in to_plant.iter().enumerate() {
+                u[k] = idx.map_or(0.0, |i| t[i]);
+            }
+            true
+        }
+        Err(_) => false,
+    }
+}
+
+/// Stacks the active objectives' Jacobians into the rows of `jy` and their velocity errors
+/// ẏ_des − ẏ into `ydot_err` (the J_y and error of Diss. 4.6); returns the stacked dimension.
+pub(crate) fn stack_active_objectives(
+    osc: &Osc,
+    input: &TickInput,
+    jy: &mut nalgebra::DMatrix<f64>,
+    ydot_err: &mut DVector<f64>,
+) -> usize {
+    let mut ny = 0;
+    for (k, ev) in osc.evaluations().iter().enumerate() {
+        let Some(r) = &input.references[k] else {
+            continue;
+        };
+        for d in 0..ev.dim {
+            jy.row_mut(ny + d).copy_from(&ev.j.row(d));
+            ydot_err[ny + d] = r.ydot[d] - ev.ydot[d];
+        }
+        ny += ev.dim;
+    }
+    ny
+}
+
+/// Hands the velocity errors back per active objective (`input.vel_err`): the projected ones
+/// (`projected`, stacked as [`stack_active_objectives`] stacks them) or, if the projection
+/// failed (`None`), the raw `ydot_err`; inactive objectives get none.
+pub(crate) fn distribute_velocity_errors(
+    osc: &Osc,
+    input: &mut TickInput,
+    projected: Option<nalgebra::DVectorView<'_, f64>>,
+    ydot_err: &DVector<f64>,
+) {
+    let mut row = 0;
+    for (k, ev) in osc.evaluations().iter().enumerate() {
+        if input.references[k].is_none() {
+            input.vel_err[k] = None;
+            continue;
+        }
+        let slot = input.vel_err[k].get_or_insert_with(|| DVector::zeros(ev.dim));
+        for d in 0..ev.dim {
+            slot[d] = projected.as_ref().map_or(ydot_err[row + d], |e| e[row + d]);
+        }
+        row += ev.dim;
     }
 }

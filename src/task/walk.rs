@@ -273,15 +273,14 @@ impl WalkController {
             }
         }
         self.osc.build(&obs.v, &self.input);
-        match self.qp.solve(&self.osc.qp) {
-            Ok(x) => {
-                self.osc.read_solution(&x, &self.input);
-                let u = self.osc.torques();
-                for (k, idx) in self.to_plant.iter().enumerate() {
-                    self.u[k] = idx.map_or(0.0, |i| u[i]);
-                }
-            }
-            Err(_) => self.failures += 1,
+        if !super::osc::solve_to_plant(
+            &mut self.osc,
+            &mut self.qp,
+            &self.input,
+            &self.to_plant,
+            &mut self.u,
+        ) {
+            self.failures += 1;
         }
     }
 }
