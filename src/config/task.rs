@@ -409,6 +409,12 @@ pub struct OscControllerConfig {
     /// joint velocities (Diss. 3.4.3); off by default, as in the dissertation's controllers.
     #[serde(default)]
     pub torque_speed_bounds: bool,
+    /// Which model the objectives' outputs `y`, `ẏ` are measured on: `"controller"` (default,
+    /// the controller's model, e.g. Cassie with fixed springs) or `"robot"` (the robot's full
+    /// model at the full measured state, spring deflections included, as dairlib's OSC does;
+    /// the QP's Jacobians stay the controller model's).
+    #[serde(default = "default_output_model")]
+    pub output_model: String,
     /// Override of the gains file's soft no-slip weight, >= 0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub w_soft_constraint: Option<f64>,
@@ -508,6 +514,10 @@ fn default_rate() -> f64 {
 
 fn default_reference() -> String {
     "hold".into()
+}
+
+fn default_output_model() -> String {
+    "controller".into()
 }
 
 fn default_impact_mode() -> String {
@@ -1164,6 +1174,13 @@ fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checke
                     ("contact", "a name of [controller.osc].contacts"),
                 );
             }
+        }
+        if !["controller", "robot"].contains(&osc.output_model.as_str()) {
+            c.value(
+                p.join("output_model"),
+                format!("unknown output model `{}`", osc.output_model),
+                "\"controller\" or \"robot\"",
+            );
         }
         if !["invariant", "default", "no_derivative"].contains(&osc.impact_mode.as_str()) {
             c.value(

@@ -68,6 +68,8 @@ pub struct JumpController {
     state_objectives: Vec<Vec<bool>>,
     state_contacts: Vec<Vec<bool>>,
     map: CoordinateMap,
+    /// Outputs measured on the robot's full model (`output_model = "robot"`).
+    robot_outputs: Option<super::osc::RobotOutputs>,
     q: DVector<f64>,
     v: DVector<f64>,
     input: TickInput,
@@ -209,6 +211,7 @@ pub fn build(
     let settings = super::osc::osc_settings(g, cfg, nv);
     let w_input = settings.w_input;
     let map = CoordinateMap::new(q_names, v_names, &m)?;
+    let robot_outputs = super::osc::RobotOutputs::build(task, cfg, g, q_names, v_names)?;
     let traj_map = traj.state_map_for(&m).map_err(|e| setup(e.to_string()))?;
     let knee = |j: &str| actuators.iter().position(|(_, joint)| joint == j);
     let knees = knee("knee_left").zip(knee("knee_right"));
@@ -250,6 +253,7 @@ pub fn build(
         state_objectives,
         state_contacts,
         map,
+        robot_outputs,
         input: TickInput {
             references: vec![None; nobj],
             weight_scale: vec![1.0; nobj],
@@ -378,6 +382,9 @@ impl JumpController {
             self.input.contacts_active[i] = *a;
         }
         self.osc.update(&self.q, &self.v, &self.input);
+        if let Some(ro) = &mut self.robot_outputs {
+            ro.apply(&mut self.osc, obs, &self.input);
+        }
 
         // Impact-invariant projection around the landing switch.
         let timing = ImpactTiming {

@@ -6,6 +6,7 @@
 use super::controller::Controller;
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, ObjectiveKind as CfgKind};
+use crate::control::osc::measured_outputs::MeasuredOutputs;
 use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
 use crate::control::osc::{Osc, OscActuator, OscSettings, OscStatus, TickInput};
@@ -444,5 +445,47 @@ pub(crate) fn distribute_velocity_errors(
             slot[d] = projected.as_ref().map_or(ydot_err[row + d], |e| e[row + d]);
         }
         row += ev.dim;
+    }
+}
+
+/// `output_model = "robot"`: the objectives built a second time on the robot's full model and
+/// the map from the plant's measured state to it ([`MeasuredOutputs`]).
+#[derive(Debug)]
+pub(crate) struct RobotOutputs {
+    outputs: MeasuredOutputs,
+    map: CoordinateMap,
+    q: DVector<f64>,
+    v: DVector<f64>,
+}
+
+impl RobotOutputs {
+    /// The robot-model outputs of `task`'s OSC (objectives `cfg.objectives` of `g`), or `None`
+    /// when `output_model` is `"controller"` or the controller's model is the robot's own.
+    pub(crate) fn build(
+        task: &LoadedTask,
+        cfg: &crate::config::OscControllerConfig,
+        g: &crate::config::OscGains,
+        q_names: &[String],
+        v_names: &[String],
+    ) -> Result<Option<Self>, TaskError> {
+        if cfg.output_model != "robot" || task.controller_robot.is_none() {
+            return Ok(None);
+        }
+        let m = build_model(&task.robot)?;
+        let objectives = build_objectives(&m, &task.robot, cfg, g)?;
+        let map = CoordinateMap::new(q_names, v_names, &m)?;
+        Ok(Some(Self {
+            q: DVector::zeros(m.nq),
+            v: DVector::zeros(m.nv),
+            outputs: MeasuredOutputs::new(m, objectives),
+            map,
+        }))
+    }
+
+    /// Measures the active objectives' outputs on the robot's model at the plant state of
+    /// `obs` and hands them to `osc` (after [`Osc::update`]).
+    pub(crate) fn apply(&mut self, osc: &mut Osc, obs: &Observation, input: &TickInput) {
+        self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
+        self.outputs.apply(osc, &self.q, &self.v, input);
     }
 }

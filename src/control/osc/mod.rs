@@ -12,6 +12,7 @@
 pub mod clarabel;
 pub mod diagnostics;
 pub mod impact_invariant;
+pub mod measured_outputs;
 pub mod objective;
 pub mod qp;
 
@@ -208,6 +209,22 @@ impl Osc {
                 );
             }
         }
+    }
+
+    /// Replaces objective `k`'s output `y` and velocity `ẏ` (e.g. measured on the robot's full
+    /// model, [`measured_outputs`]) and recomputes its position error against `reference`;
+    /// `J_y` and `J̇_y v` stay the controller model's.
+    pub fn set_measured_output(
+        &mut self,
+        k: usize,
+        y: &DVector<f64>,
+        ydot: &DVector<f64>,
+        reference: &Reference,
+    ) {
+        let ev = &mut self.evals[k];
+        ev.y.copy_from(y);
+        ev.ydot.copy_from(ydot);
+        self.objectives[k].error(reference, ev);
     }
 
     /// Builds the QP of Diss. (3.18)-(3.25) for the state of the last [`Osc::update`].

@@ -206,6 +206,12 @@ impl Objective {
         scratch: &mut DMatrix<f64>,
     ) {
         self.kinematics(model, data, q, v, out, scratch);
+        self.error(reference, out);
+    }
+
+    /// The position error `out.err = y_des - y` of the output in `out.y` (the world-frame
+    /// rotation vector of `R_des Rᵀ` for rotations).
+    pub fn error(&self, reference: &Reference, out: &mut Evaluated) {
         if let ObjectiveKind::Rotational { .. } = self.kind {
             let (qd, y) = (&reference.y, &out.y);
             let des = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
