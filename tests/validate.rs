@@ -488,11 +488,32 @@ fn problems_are_shown_with_the_offending_span_underlined() {
 }
 
 #[test]
+fn a_sweep_parameter_the_task_does_not_have_is_reported_at_its_line() {
+    check_fixture(
+        "sweeps/unknown_parameter.toml",
+        &[(
+            "sweeps/unknown_parameter.toml",
+            11,
+            8,
+            "parameter `controller.osc.impact_windw`: unknown key `impact_windw`",
+        )],
+    );
+}
+
+#[test]
+fn shipped_sweeps_are_checked_and_valid() {
+    let run = ctl(&["validate", "sweeps"], &root());
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let summary = run.stdout.trim_end();
+    assert!(count_in_summary(summary, "sweeps") >= 5, "{summary}");
+}
+
+#[test]
 fn every_fixture_is_actually_invalid() {
     let run = ctl(&["validate", "tests/fixtures/invalid"], &root());
     assert_eq!(run.code, Some(1));
     let reported: Vec<String> = problems(&run.stderr).into_iter().map(|p| p.file).collect();
-    for kind in ["robots", "tasks", "gains"] {
+    for kind in ["robots", "tasks", "gains", "sweeps"] {
         let dir = root().join("tests/fixtures/invalid").join(kind);
         for entry in std::fs::read_dir(&dir).expect("fixture folder") {
             let name = entry
@@ -536,7 +557,7 @@ fn shipped_configs_are_valid() {
         );
     }
     // The same files given explicitly.
-    let run = ctl(&["validate", "robots", "tasks", "gains"], &root());
+    let run = ctl(&["validate", "robots", "tasks", "gains", "sweeps"], &root());
     assert_eq!(run.code, Some(0), "{}", run.stderr);
     assert_eq!(run.stdout.trim_end(), summary);
 }

@@ -17,7 +17,7 @@
 //! documented on their types: [`RobotConfig`], [`TaskConfig`], [`GainsConfig`].
 
 mod check;
-mod document;
+pub(crate) mod document;
 mod error;
 mod gains;
 mod lcs;
@@ -28,7 +28,7 @@ mod robot;
 mod sweep;
 mod task;
 mod urdf_names;
-mod validate;
+pub(crate) mod validate;
 mod values;
 
 pub use error::{ConfigError, ConfigErrors};

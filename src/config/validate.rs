@@ -35,12 +35,36 @@ pub struct Report {
     pub files: Vec<FileReport>,
     /// Problems with the given paths themselves (not found, folder without `.toml` files).
     pub path_errors: Vec<ConfigError>,
+    /// Sweep files (`sweeps/`), checked by the caller with the task they name (`ctl sweep`'s
+    /// plan check sits above the config layer); see [`Report::add_sweep`].
+    pub sweeps: Vec<FileReport>,
 }
 
 impl Report {
     /// Total number of problems.
     pub fn problem_count(&self) -> usize {
-        self.path_errors.len() + self.files.iter().map(|f| f.errors.len()).sum::<usize>()
+        self.path_errors.len()
+            + self
+                .files
+                .iter()
+                .chain(&self.sweeps)
+                .map(|f| f.errors.len())
+                .sum::<usize>()
+    }
+
+    /// Records a checked sweep file and its problems (with the sources to show them).
+    pub fn add_sweep(&mut self, path: &Path, errors: ConfigErrors) {
+        let source = errors
+            .sources
+            .get(path)
+            .cloned()
+            .or_else(|| errors.sources.values().next().cloned());
+        self.sweeps.push(FileReport {
+            path: path.to_path_buf(),
+            kind: None,
+            errors: errors.errors,
+            source,
+        });
     }
 
     /// True if no file has a problem.
@@ -52,7 +76,7 @@ impl Report {
     pub fn errors(&self) -> ConfigErrors {
         let mut out = ConfigErrors::default();
         out.errors.extend(self.path_errors.iter().cloned());
-        for f in &self.files {
+        for f in self.files.iter().chain(&self.sweeps) {
             out.errors.extend(f.errors.iter().cloned());
             if let (false, Some(s)) = (f.errors.is_empty(), &f.source) {
                 out.sources.insert(f.path.clone(), s.clone());
@@ -77,7 +101,12 @@ impl Report {
                 n => parts.push(format!("{n} {many}")),
             }
         }
-        let n = self.files.len();
+        match self.sweeps.len() {
+            0 => {}
+            1 => parts.push("1 sweep".to_owned()),
+            n => parts.push(format!("{n} sweeps")),
+        }
+        let n = self.files.len() + self.sweeps.len();
         let files = if n == 1 { "file" } else { "files" };
         let kinds = if parts.is_empty() {
             String::new()
@@ -86,7 +115,8 @@ impl Report {
         };
         let problems = self.problem_count();
         let bad =
-            self.files.iter().filter(|f| !f.errors.is_empty()).count() + self.path_errors.len();
+            self.files.iter().chain(&self.sweeps).filter(|f| !f.errors.is_empty()).count()
+                + self.path_errors.len();
         let result = match problems {
             0 => "no problems".to_owned(),
             1 => "1 problem".to_owned(),
@@ -136,7 +166,11 @@ pub fn validate_paths(paths: &[PathBuf]) -> Report {
             source: e.source,
         })
         .collect();
-    Report { files, path_errors }
+    Report {
+        files,
+        path_errors,
+        sweeps: Vec::new(),
+    }
 }
 
 /// Checks one file as the kind its folder or keys say.
@@ -193,7 +227,7 @@ pub(crate) fn detect_kind(path: &Path) -> Result<ConfigKind, ConfigErrors> {
 }
 
 /// Every `.toml` file under `dir`, sorted, skipping hidden entries.
-fn collect_tomls(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
+pub(crate) fn collect_tomls(dir: &Path, depth: usize, out: &mut Vec<PathBuf>) {
     if depth > MAX_DEPTH {
         return;
     }
