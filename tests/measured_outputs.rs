@@ -27,7 +27,11 @@ fn objectives(m: &Model) -> Vec<Objective> {
         },
         ObjectiveKind::Rotational {
             body: m.frames[pelvis].body,
-            r_bf: m.frames[pelvis].x_bf.rotation.to_rotation_matrix().into_inner(),
+            r_bf: m.frames[pelvis]
+                .x_bf
+                .rotation
+                .to_rotation_matrix()
+                .into_inner(),
         },
         ObjectiveKind::Joint {
             coords: vec![(toe.q_idx, toe.v_idx)],
@@ -103,7 +107,14 @@ fn osc(fix: &Model) -> Osc {
         w_soft_constraint: None,
         torque_speed_bounds: false,
     };
-    Osc::new(fix.clone(), settings, objectives(fix), vec![], vec![], vec![])
+    Osc::new(
+        fix.clone(),
+        settings,
+        objectives(fix),
+        vec![],
+        vec![],
+        vec![],
+    )
 }
 
 fn input(n: usize) -> TickInput {
@@ -134,7 +145,12 @@ fn with_springs_at_rest_the_robot_model_outputs_equal_the_controller_models() {
     mo.apply(&mut a, &q, &v, &inp);
     for (b, e) in before.iter().zip(a.evaluations()) {
         assert!((&b.y - &e.y).amax() < 1e-12, "y {} vs {}", b.y, e.y);
-        assert!((&b.ydot - &e.ydot).amax() < 1e-12, "ydot {} vs {}", b.ydot, e.ydot);
+        assert!(
+            (&b.ydot - &e.ydot).amax() < 1e-12,
+            "ydot {} vs {}",
+            b.ydot,
+            e.ydot
+        );
         assert!((&b.err - &e.err).amax() < 1e-12);
         assert_eq!(b.j, e.j, "the Jacobian stays the controller model's");
     }
@@ -164,7 +180,12 @@ fn a_deflected_knee_spring_moves_the_measured_foot_and_its_error() {
     // the spring's rate shows in ẏ.
     let shift = (&e.y - &rigid.y).norm();
     assert!((0.02..0.1).contains(&shift), "foot moved {shift} m");
-    assert!((&e.ydot - &rigid.ydot).norm() > 0.2, "ẏ {} vs {}", e.ydot, rigid.ydot);
+    assert!(
+        (&e.ydot - &rigid.ydot).norm() > 0.2,
+        "ẏ {} vs {}",
+        e.ydot,
+        rigid.ydot
+    );
     // The error follows the measured output: y_des - y.
     let r = inp.references[0].as_ref().expect("reference");
     assert!((&e.err - (&r.y - &e.y)).amax() < 1e-12);

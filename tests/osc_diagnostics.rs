@@ -126,3 +126,44 @@ fn walk_and_jump_controllers_expose_their_diagnostics() {
     check("tasks/rabbit_walk.toml");
     check("tasks/jump.toml");
 }
+
+/// `ctl run`'s log has the OSC diagnostics on `/osc`, one message per controller tick from the
+/// first tick on (which comes before the first step opens the log), stamped with the tick's
+/// time, with the jump's objectives and the FSM states it went through.
+#[test]
+fn the_run_log_records_every_osc_tick_on_osc() {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/jump.toml");
+    let mut task = ctl::config::load_task(&p, &[]).unwrap();
+    task.task.duration = 0.4; // CROUCH and FLIGHT (lift-off ~0.34 s)
+    let dir = std::env::temp_dir().join(format!("ctl-osc-log-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = ctl::task::folder::run_in_folder(&task, &dir, &mut (), None).unwrap();
+    let msgs = ctl::log::read_messages(dir.join("run.mcap"), "/osc").unwrap();
+    let ticks = (task.task.duration * 1000.0).round() as usize;
+    assert_eq!(summary.steps as usize, ticks);
+    assert_eq!(msgs.len(), ticks, "one /osc message per 1 kHz tick");
+    let first = &msgs[0].value;
+    assert_eq!(first["utime"].as_i64(), Some(0), "the first tick is logged");
+    let names: Vec<&str> = first["tracking_data_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|n| n.as_str())
+        .collect();
+    assert!(
+        names.contains(&"pelvis_position") && names.contains(&"foot_left"),
+        "{names:?}"
+    );
+    let mut states: Vec<i64> = msgs
+        .iter()
+        .filter_map(|m| m.value["fsm_state"].as_i64())
+        .collect();
+    states.dedup();
+    assert_eq!(states, vec![0, 1], "CROUCH then FLIGHT");
+    for w in msgs.windows(2) {
+        let (a, b) = (w[0].value["utime"].as_i64(), w[1].value["utime"].as_i64());
+        assert_eq!(b.unwrap() - a.unwrap(), 1000, "ticks 1 ms apart");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

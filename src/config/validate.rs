@@ -114,9 +114,13 @@ impl Report {
             format!(" ({})", parts.join(", "))
         };
         let problems = self.problem_count();
-        let bad =
-            self.files.iter().chain(&self.sweeps).filter(|f| !f.errors.is_empty()).count()
-                + self.path_errors.len();
+        let bad = self
+            .files
+            .iter()
+            .chain(&self.sweeps)
+            .filter(|f| !f.errors.is_empty())
+            .count()
+            + self.path_errors.len();
         let result = match problems {
             0 => "no problems".to_owned(),
             1 => "1 problem".to_owned(),

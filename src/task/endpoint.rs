@@ -429,6 +429,29 @@ fn set(dst: &mut Vec<f64>, src: &[f64]) {
     dst.extend_from_slice(src);
 }
 
+/// Channel of the OSC's per-tick diagnostics in the MCAP logs (`ctl run` and the endpoint).
+pub const OSC_TOPIC: &str = "/osc";
+
+/// The JSON layout of [`OSC_TOPIC`]: dairlib's `lcmt_osc_output` as JSON.
+pub fn osc_output_layout() -> Result<JsonLayout, crate::log::LogError> {
+    let num = serde_json::json!({"type": "number"});
+    JsonLayout::new(
+        "dairlib.lcmt_osc_output",
+        serde_json::json!({
+            "type": "object",
+            "properties": {
+                "utime": num, "fsm_state": num,
+                "qp_output": {"type": "object"},
+                "tracking_data_names": {"type": "array"},
+                "tracking_costs": {"type": "array"},
+                "regularization_costs": {"type": "array"},
+                "regularization_cost_names": {"type": "array"},
+                "tracking_data": {"type": "array"}
+            }
+        }),
+    )
+}
+
 /// Copies a tick's diagnostics into an `lcmt_osc_output` stamped `utime` (µs), reusing the
 /// message's buffers (no allocation once it has seen a tick of the same controller).
 pub fn fill_osc_output(msg: &mut OscOutput, utime: i64, d: &TickDiagnostics<'_>) {
@@ -524,24 +547,7 @@ impl EndpointLog {
                 }),
             )?,
         )?;
-        let osc = rec.channel::<Json<OscOutput>>(
-            "/osc",
-            JsonLayout::new(
-                "dairlib.lcmt_osc_output",
-                serde_json::json!({
-                    "type": "object",
-                    "properties": {
-                        "utime": num, "fsm_state": num,
-                        "qp_output": {"type": "object"},
-                        "tracking_data_names": {"type": "array"},
-                        "tracking_costs": {"type": "array"},
-                        "regularization_costs": {"type": "array"},
-                        "regularization_cost_names": {"type": "array"},
-                        "tracking_data": {"type": "array"}
-                    }
-                }),
-            )?,
-        )?;
+        let osc = rec.channel::<Json<OscOutput>>(OSC_TOPIC, osc_output_layout()?)?;
         let events = rec.channel::<Log>(topics::EVENTS, ())?;
         rec.attach(
             "robot.urdf",

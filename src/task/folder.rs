@@ -2,10 +2,13 @@
 //! and URDFs the run used, `run.mcap` (opened on the first step, when the simulator's world
 //! exists) and `summary.json`, so the folder reproduces the run.
 
+use super::controller::TickDiagnostics;
+use super::endpoint::fill_osc_output;
 use super::logging::RunLogger;
 use super::run::{self, Observer, RunOptions, Summary};
 use super::TaskError;
 use crate::config::LoadedTask;
+use crate::endpoint::lcm::OscOutput;
 use crate::log::recorder::Mirror;
 use crate::log::Level;
 use crate::sim::Simulator;
@@ -56,6 +59,8 @@ struct Logged<'a> {
     mirror: Option<Box<dyn Mirror>>,
     logger: Option<RunLogger>,
     open_error: Option<String>,
+    /// Diagnostics of a tick before the log was open.
+    pending: Option<(f64, OscOutput)>,
 }
 
 impl Observer for Logged<'_> {
@@ -76,9 +81,25 @@ impl Observer for Logged<'_> {
             }
         }
         if let Some(l) = self.logger.as_mut() {
+            if let Some((t, msg)) = self.pending.take() {
+                l.write_osc(t, &msg);
+            }
             l.on_step(sim, commanded);
         }
         self.inner.on_step(sim, commanded);
+    }
+
+    fn on_tick(&mut self, t: f64, diag: &TickDiagnostics<'_>) {
+        match self.logger.as_mut() {
+            Some(l) => l.on_tick(t, diag),
+            // The first tick comes before the first step opens the log: keep it.
+            None => {
+                let mut msg = OscOutput::default();
+                fill_osc_output(&mut msg, (t * 1e6).round() as i64, diag);
+                self.pending = Some((t, msg));
+            }
+        }
+        self.inner.on_tick(t, diag);
     }
 }
 
@@ -100,6 +121,7 @@ pub fn run_in_folder(
         mirror,
         logger: None,
         open_error: None,
+        pending: None,
     };
     let result = run::simulate(task, &RunOptions::default(), &mut logged);
     let (mut summary, _sim) = result?;

@@ -4,9 +4,16 @@
 //! actuator name), `/contacts` (one entry per robot contact point: total force, position,
 //! normal, signed distance, active flag), `/tf` (`foxglove.FrameTransforms`, world → every URDF
 //! link, every 10 ms), `/joint_states`, `/events` (`foxglove.Log`) and `/robot_description`
-//! (the URDF, also attached), so Foxglove's 3D panel shows the moving robot.
+//! (the URDF, also attached), so Foxglove's 3D panel shows the moving robot; with an OSC
+//! controller also `/osc`, its per-tick diagnostics (dairlib's `lcmt_osc_output` as JSON:
+//! every objective's y, y_des, errors, commanded and solved accelerations, costs; the QP's
+//! solution), as the LCM endpoint logs them.
 
+use super::controller::TickDiagnostics;
+use super::endpoint::{fill_osc_output, osc_output_layout, OSC_TOPIC};
 use super::run::Observer;
+use crate::endpoint::lcm::OscOutput;
+use crate::log::Json;
 use crate::log::{
     topics, Channel, ContactSample, Contacts, Description, Event, FrameTransforms, FramesLayout,
     JointSample, JointStates, Level, Log, LogError, NamedValues, NamedValuesLayout, Names,
@@ -32,6 +39,9 @@ pub struct RunLogger {
     tf: Channel<FrameTransforms>,
     joints: Channel<JointStates>,
     events: Channel<Log>,
+    /// `/osc`, opened at the first controller tick with diagnostics.
+    osc: Option<Channel<Json<OscOutput>>>,
+    osc_msg: OscOutput,
     link_frames: Vec<usize>,
     joint_q: Vec<usize>,
     joint_v: Vec<usize>,
@@ -118,6 +128,8 @@ impl RunLogger {
             tf,
             joints,
             events,
+            osc: None,
+            osc_msg: OscOutput::default(),
             samples: vec![
                 ContactSample {
                     active: false,
@@ -210,6 +222,28 @@ impl RunLogger {
         Ok(())
     }
 
+    /// Writes one tick's OSC diagnostics on `/osc` at simulated time `t`.
+    pub fn write_osc(&mut self, t: f64, msg: &OscOutput) {
+        if self.error.is_some() {
+            return;
+        }
+        let Some(rec) = self.rec.as_mut() else {
+            return;
+        };
+        let res = (|| -> Result<(), LogError> {
+            if self.osc.is_none() {
+                self.osc = Some(rec.channel::<Json<OscOutput>>(OSC_TOPIC, osc_output_layout()?)?);
+            }
+            if let Some(ch) = &self.osc {
+                rec.write(ch, t, msg)?;
+            }
+            Ok(())
+        })();
+        if let Err(e) = res {
+            self.error = Some(e.to_string());
+        }
+    }
+
     /// Finishes the file; returns the first error seen, if any.
     pub fn finish(&mut self) -> Option<String> {
         if let Some(rec) = self.rec.take() {
@@ -231,5 +265,12 @@ impl Observer for RunLogger {
         if let Err(e) = self.record(sim, commanded) {
             self.error = Some(e.to_string());
         }
+    }
+
+    fn on_tick(&mut self, t: f64, diag: &TickDiagnostics<'_>) {
+        let mut msg = std::mem::take(&mut self.osc_msg);
+        fill_osc_output(&mut msg, (t * 1e6).round() as i64, diag);
+        self.write_osc(t, &msg);
+        self.osc_msg = msg;
     }
 }

@@ -499,6 +499,10 @@ pub fn utc_stamp() -> String {
 pub trait Observer {
     /// Called after every simulation step.
     fn on_step(&mut self, sim: &Simulator, commanded: &[f64]);
+
+    /// Called after every controller tick at time `t` with the controller's diagnostics (the
+    /// OSC controllers have them), before the step that applies its torques.
+    fn on_tick(&mut self, _t: f64, _diag: &super::controller::TickDiagnostics<'_>) {}
 }
 
 impl Observer for () {
@@ -608,7 +612,10 @@ pub fn simulate(
             let obs = sim.observe();
             let u = ctrl.tick(&obs);
             commanded.copy_from_slice(u);
-            sim.command(u);
+            sim.command(&commanded);
+            if let Some(d) = ctrl.diagnostics() {
+                observer.on_tick(obs.t, &d);
+            }
         }
         monitor.before_step(k, dt, &mut sim);
         sim.step();
