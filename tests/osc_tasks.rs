@@ -4,9 +4,7 @@
 //!   stands 10 s under the OSC with Table 4.7's pelvis gains, recovers from a 0.2 s, 50 N
 //!   lateral push at 3 s, and its pelvis returns within 2 cm.
 //! - `tasks/rabbit_walk.toml`: the five-link biped walks its gait for 1 s in all three impact
-//!   modes; the impact-invariant controller tracks the non-impacting leg better than the
-//!   no-derivative baseline (the half of Fig. 4.8's ordering this simulation reproduces; see
-//!   the issue notes for the impacting leg).
+//!   modes; Fig. 4.8's orderings (see the test for which come out and which does not).
 
 use ctl::task::run::{simulate, Ending, RunOptions, Summary};
 
@@ -53,9 +51,27 @@ fn cassie_stands_under_the_osc_and_recovers_from_a_lateral_push() {
     );
 }
 
+/// Diss. 4.4 / Fig. 4.8: the five-link walk in the three impact modes of 4.3.1, with the
+/// 0.1 m/s swing-foot perturbation. Asserted, for the perturbed (first) impact:
+/// - the touchdown comes 3-9 ms after the nominal impact (the text: "approximately 5 ms");
+/// - Fig. 4.8 in the OSC's error `ẏ_des − ẏ_proj` (dairlib's logged `error_ydot`, which the
+///   IROS 2021 script plotting this study draws): invariant < default on the impacting leg,
+///   invariant < no_derivative on the non-impacting leg;
+/// - in the raw error `q̇_des − q̇`: invariant < no_derivative on the non-impacting leg (the
+///   projection keeps control authority there), also over both impact windows;
+/// - the default controller's feedback on the post-impact reference while the foot is still in
+///   the air makes an impacting-leg torque spike over 3x the invariant controller's (Diss.
+///   (4.2), the controller-induced disturbance).
+///
+/// Not asserted because it does not come out: invariant < default on the impacting leg in the
+/// raw error. That RMS is dominated by the ~6 ms between the nominal impact and the touchdown
+/// where the reference is post-impact and the robot is not (~2.5 rad/s for every mode), and the
+/// default controller lowers it there by accelerating the airborne swing leg towards the
+/// post-impact velocity (measured: default 0.553, invariant 0.569, no_derivative 0.590 rad/s).
 #[test]
-fn rabbit_walks_in_every_impact_mode_and_invariant_keeps_the_non_impacting_leg() {
-    let mut rms = Vec::new();
+fn rabbit_walk_reproduces_fig_4_8_orderings() {
+    let mut first = Vec::new();
+    let mut all = Vec::new();
     for mode in ["invariant", "default", "no_derivative"] {
         let (s, sim) = run("rabbit_walk.toml", &[("controller.osc.impact_mode", mode)]);
         assert_eq!(s.ending, Ending::Completed, "{mode}");
@@ -66,21 +82,44 @@ fn rabbit_walks_in_every_impact_mode_and_invariant_keeps_the_non_impacting_leg()
         let q = sim.q();
         assert!(q[1] > 0.7, "{mode}: hip at {}", q[1]);
         assert!(q[0] > 0.2, "{mode}: walked only {} m", q[0]);
-        rms.push((
-            c["rms_joint_velocity_error_impacting_leg"]
-                .as_f64()
-                .unwrap(),
-            c["rms_joint_velocity_error_non_impacting_leg"]
-                .as_f64()
-                .unwrap(),
-        ));
+        let imp = c["impacts"][0].clone();
+        assert_eq!(imp["leg"], "right", "{mode}: {imp}");
+        let late = imp["touchdown_after_nominal_ms"].as_f64().unwrap();
+        assert!((3.0..9.0).contains(&late), "{mode}: touchdown {late} ms after nominal");
+        first.push(imp);
+        all.push(c);
     }
-    let (inv, nod) = (rms[0], rms[2]);
+    let f = |i: usize, key: &str| first[i][key].as_f64().unwrap();
+    let (inv, def, nod) = (0, 1, 2);
+    let osc_hit = "rms_osc_velocity_error_impacting_leg";
+    let osc_other = "rms_osc_velocity_error_non_impacting_leg";
     assert!(
-        inv.1 < nod.1,
+        f(inv, osc_hit) < 0.5 * f(def, osc_hit),
+        "impacting leg, OSC error: invariant {} vs default {}",
+        f(inv, osc_hit),
+        f(def, osc_hit)
+    );
+    assert!(
+        f(inv, osc_other) < f(nod, osc_other),
+        "non-impacting leg, OSC error: invariant {} vs no_derivative {}",
+        f(inv, osc_other),
+        f(nod, osc_other)
+    );
+    let raw_other = "rms_joint_velocity_error_non_impacting_leg";
+    assert!(
+        f(inv, raw_other) < f(nod, raw_other),
         "non-impacting leg: invariant {} vs no_derivative {}",
-        inv.1,
-        nod.1
+        f(inv, raw_other),
+        f(nod, raw_other)
+    );
+    let a = |i: usize| all[i][raw_other].as_f64().unwrap();
+    assert!(a(inv) < a(nod), "all windows: {} vs {}", a(inv), a(nod));
+    let torque = "max_abs_torque_impacting_leg";
+    assert!(
+        f(def, torque) > 3.0 * f(inv, torque),
+        "impacting-leg torque: default {} vs invariant {}",
+        f(def, torque),
+        f(inv, torque)
     );
 }
 

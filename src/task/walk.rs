@@ -4,9 +4,19 @@
 //! nominal impact times, and the impact-invariant projection (Diss. (4.4)-(4.12)) around every
 //! nominal impact, in one of the three modes of 4.3.1.
 //!
-//! It measures what Fig. 4.8 plots: the joint-velocity tracking error `q̇_des - q̇` of the
-//! impacting leg (the swing leg that touches down) and of the non-impacting leg inside every
-//! projection window (`|t - t_s| < 1.5 T`), reported as RMS values in `summary.json`.
+//! Timing, as in dairlib's `run_joint_space_walking_controller` and Diss. 4.3.1 ("switching
+//! contact modes at the nominal impact time"): the reference is time-based, so at the nominal
+//! impact t_s its joint velocities jump to the post-impact values, and the contact set switches
+//! at t_s to the new stance foot whether or not it has touched down. With a late touchdown the
+//! default controller therefore tracks the post-impact reference with the robot still
+//! pre-impact (Diss. Fig. 4.3) and drives the airborne swing leg towards it.
+//!
+//! It measures what Fig. 4.8 shows, per nominal impact (`impacts` in the report) and over all
+//! projection windows (`|t - t_s| < 1.5 T`): the RMS joint-velocity error `q̇_des - q̇` of the
+//! impacting leg (the swing leg that touches down: its hip and knee) and of the non-impacting
+//! leg, the OSC's velocity error `ẏ_des - ẏ_proj` (4.9) (dairlib's logged `error_ydot`), the
+//! touchdown time of the impacting foot (its height in the controller model crossing 0), the
+//! raw error split at the touchdown, and the largest impacting-leg torque.
 
 use super::controller::Controller;
 use super::osc::time_stats;
@@ -46,6 +56,77 @@ impl Rms {
     }
 }
 
+/// What happened around one nominal impact (one projection window, `α > 0`).
+#[derive(Debug, Clone)]
+struct ImpactWindow {
+    /// Nominal impact time t_s (s).
+    nominal: f64,
+    /// The leg that touches down.
+    leg: Leg,
+    /// First time the impacting foot's height (controller model, measured state) crosses 0
+    /// inside the window, linearly interpolated between ticks.
+    touchdown: Option<f64>,
+    /// Previous tick's (t, foot height) for the crossing.
+    last_height: Option<(f64, f64)>,
+    /// Raw joint-velocity error `q̇_des − q̇` (what Fig. 4.8 plots).
+    raw_hit: Rms,
+    raw_other: Rms,
+    /// The OSC's velocity error `ẏ_des − ẏ_proj` of (4.9), as dairlib's OSC debug output logs
+    /// it (`error_ydot`, what the IROS 2021 plotting script of this study draws): projected
+    /// for `invariant`, raw for `default` and `no_derivative` (K_d = 0 there, the error is
+    /// unchanged).
+    fb_hit: Rms,
+    fb_other: Rms,
+    /// Raw errors from the touchdown on, and between the nominal impact and the touchdown
+    /// (whichever comes first): where the reference and the robot are on different sides of
+    /// the impact.
+    raw_hit_after: Rms,
+    raw_other_after: Rms,
+    raw_hit_gap: Rms,
+    /// Largest |u| of the impacting leg's hip and knee (N m).
+    max_torque_hit: f64,
+    ticks: usize,
+}
+
+impl ImpactWindow {
+    fn new(nominal: f64, leg: Leg) -> Self {
+        Self {
+            nominal,
+            leg,
+            touchdown: None,
+            last_height: None,
+            raw_hit: Rms::default(),
+            raw_other: Rms::default(),
+            fb_hit: Rms::default(),
+            fb_other: Rms::default(),
+            raw_hit_after: Rms::default(),
+            raw_other_after: Rms::default(),
+            raw_hit_gap: Rms::default(),
+            max_torque_hit: 0.0,
+            ticks: 0,
+        }
+    }
+
+    fn report(&self) -> serde_json::Value {
+        serde_json::json!({
+            "nominal_time": self.nominal,
+            "leg": format!("{:?}", self.leg).to_lowercase(),
+            "touchdown_time": self.touchdown,
+            "touchdown_after_nominal_ms": self.touchdown.map(|t| (t - self.nominal) * 1e3),
+            "rms_joint_velocity_error_impacting_leg": self.raw_hit.value(),
+            "rms_joint_velocity_error_non_impacting_leg": self.raw_other.value(),
+            "rms_joint_velocity_error_impacting_leg_after_touchdown": self.raw_hit_after.value(),
+            "rms_joint_velocity_error_non_impacting_leg_after_touchdown":
+                self.raw_other_after.value(),
+            "rms_joint_velocity_error_impacting_leg_nominal_to_touchdown": self.raw_hit_gap.value(),
+            "rms_osc_velocity_error_impacting_leg": self.fb_hit.value(),
+            "rms_osc_velocity_error_non_impacting_leg": self.fb_other.value(),
+            "max_abs_torque_impacting_leg": self.max_torque_hit,
+            "ticks": self.ticks,
+        })
+    }
+}
+
 /// The walking controller.
 #[derive(Debug)]
 pub struct WalkController {
@@ -63,6 +144,9 @@ pub struct WalkController {
     ydot_err: DVector<f64>,
     impacting: Rms,
     non_impacting: Rms,
+    windows: Vec<ImpactWindow>,
+    /// Index into `u` of the actuator of each FIVE_LINK_JOINTS joint.
+    joint_actuator: [usize; 4],
     window_ticks: usize,
     failures: u64,
     tick_times: Vec<f64>,
@@ -150,6 +234,13 @@ pub fn build(
             .ok_or_else(|| setup(format!("plant has no `{j}dot`")))?;
         plant_joints[k] = (iq, iv);
     }
+    let mut joint_actuator = [0; 4];
+    for (k, j) in FIVE_LINK_JOINTS.iter().enumerate() {
+        joint_actuator[k] = actuators
+            .iter()
+            .position(|a| robot.actuators.iter().any(|r| r.name == *a && r.joint == *j))
+            .ok_or_else(|| setup(format!("no actuator drives `{j}`")))?;
+    }
     let (window, tau) = gains
         .impact_invariance
         .as_ref()
@@ -198,6 +289,8 @@ pub fn build(
         ydot_err: DVector::zeros(4),
         impacting: Rms::default(),
         non_impacting: Rms::default(),
+        windows: Vec::new(),
+        joint_actuator,
         window_ticks: 0,
         failures: 0,
         tick_times: Vec::new(),
@@ -258,18 +351,63 @@ impl WalkController {
         let projected = DVector::from_column_slice(self.impact.ydot_error().as_slice());
         self.input.vel_err[0] = Some(projected);
         self.input.kd_scale[0] = 1.0;
-        // Fig. 4.8's measurement: raw joint-velocity errors inside the window.
-        if let (Some(i), true) = (imp, alpha > 0.0) {
+        // Fig. 4.8's measurement: raw joint-velocity errors inside the window (and the error
+        // the feedback law acts on, and the impacting foot's touchdown).
+        let in_window = match imp {
+            Some(i) if alpha > 0.0 => Some(i),
+            _ => None,
+        };
+        if let Some(i) = in_window {
             self.window_ticks += 1;
-            let hit = leg_joints(i.leg);
-            let other = leg_joints(i.leg.other());
-            for k in hit {
-                let (_, iv) = self.plant_joints[k];
-                self.impacting.add(tg.v[k] - obs.v[iv]);
+            if self.windows.last().map_or(true, |w| w.nominal != i.time) {
+                self.windows.push(ImpactWindow::new(i.time, i.leg));
             }
-            for k in other {
+            let foot = if i.leg == Leg::Left { 0 } else { 1 };
+            let z = self.osc.contacts[foot].position(self.osc.data()).z;
+            let fb = self.impact.ydot_error();
+            let w = self.windows.last_mut().expect("pushed above");
+            w.ticks += 1;
+            if let (None, Some((t0, z0))) = (w.touchdown, w.last_height) {
+                if z0 > 0.0 && z <= 0.0 {
+                    w.touchdown = Some(t0 + (t - t0) * z0 / (z0 - z));
+                }
+            }
+            w.last_height = Some((t, z));
+            // Touchdown not seen yet: after it when the foot is below the surface already.
+            let after = w.touchdown.map_or(false, |td| t >= td);
+            let gap = match w.touchdown {
+                Some(td) => t >= w.nominal.min(td) && t < w.nominal.max(td),
+                None => t >= w.nominal,
+            };
+            for (k, hit) in [(leg_joints(i.leg), true), (leg_joints(i.leg.other()), false)]
+                .into_iter()
+                .flat_map(|(ks, h)| ks.map(|k| (k, h)))
+            {
                 let (_, iv) = self.plant_joints[k];
-                self.non_impacting.add(tg.v[k] - obs.v[iv]);
+                let raw = tg.v[k] - obs.v[iv];
+                let osc_err = if self.mode == ImpactMode::Invariant {
+                    fb[k]
+                } else {
+                    raw
+                };
+                if hit {
+                    self.impacting.add(raw);
+                    w.raw_hit.add(raw);
+                    w.fb_hit.add(osc_err);
+                    if after {
+                        w.raw_hit_after.add(raw);
+                    }
+                    if gap {
+                        w.raw_hit_gap.add(raw);
+                    }
+                } else {
+                    self.non_impacting.add(raw);
+                    w.raw_other.add(raw);
+                    w.fb_other.add(osc_err);
+                    if after {
+                        w.raw_other_after.add(raw);
+                    }
+                }
             }
         }
         self.osc.build(&obs.v, &self.input);
@@ -281,6 +419,12 @@ impl WalkController {
             &mut self.u,
         ) {
             self.failures += 1;
+        }
+        if let (Some(i), Some(w)) = (in_window, self.windows.last_mut()) {
+            for k in leg_joints(i.leg) {
+                let u = self.u[self.joint_actuator[k]].abs();
+                w.max_torque_hit = w.max_torque_hit.max(u);
+            }
         }
     }
 }
@@ -299,6 +443,7 @@ impl Controller for WalkController {
             "rms_joint_velocity_error_impacting_leg": self.impacting.value(),
             "rms_joint_velocity_error_non_impacting_leg": self.non_impacting.value(),
             "window_ticks": self.window_ticks,
+            "impacts": self.windows.iter().map(ImpactWindow::report).collect::<Vec<_>>(),
             "qp_failures": self.failures,
             "qp_fallbacks_to_clarabel": self.qp.fallbacks,
             "osc_tick": time_stats(&self.tick_times),
@@ -314,8 +459,8 @@ impl Controller for WalkController {
 }
 
 /// Initial state of the walk: the gait's state at t = 0 in the plant's coordinates, with the
-/// swing foot's vertical velocity raised by `dvz` (m/s) through the swing leg's hip and knee
-/// (least squares on the foot's vertical Jacobian row), Diss. 4.4.1.
+/// swing foot's vertical velocity raised by `dvz` (m/s) through the swing leg's hip and knee,
+/// its horizontal velocity unchanged (Diss. 4.4.1).
 pub fn initial_state(
     ctrl: &WalkController,
     q_names: &[String],
@@ -339,12 +484,17 @@ pub fn initial_state(
         ctrl.osc.contacts[foot].jacobian(m, &d, &mut j, 0);
         let [hip, knee] = leg_joints(swing);
         let (ih, ik) = (ctrl.plant_joints[hip].1, ctrl.plant_joints[knee].1);
-        let (a, b) = (j[(2, ih)], j[(2, ik)]);
-        let n2 = a * a + b * b;
-        if n2 > 1e-12 {
-            v[ih] += a * dvz / n2;
-            v[ik] += b * dvz / n2;
+        // [ẋ; ż] of the foot from the swing hip and knee rates: solve for (0, dvz), so only the
+        // foot's vertical velocity changes (dairlib's five_link_biped_sim `--error`).
+        let (a, b, c, d) = (j[(0, ih)], j[(0, ik)], j[(2, ih)], j[(2, ik)]);
+        let det = a * d - b * c;
+        if det.abs() < 1e-9 {
+            return Err(TaskError::Setup(format!(
+                "swing foot perturbation: the swing leg is singular at t = 0 (det {det:e})"
+            )));
         }
+        v[ih] += -b * dvz / det;
+        v[ik] += a * dvz / det;
     }
     Ok((q, v))
 }
