@@ -85,7 +85,10 @@ fn rabbit_walk_reproduces_fig_4_8_orderings() {
         let imp = c["impacts"][0].clone();
         assert_eq!(imp["leg"], "right", "{mode}: {imp}");
         let late = imp["touchdown_after_nominal_ms"].as_f64().unwrap();
-        assert!((3.0..9.0).contains(&late), "{mode}: touchdown {late} ms after nominal");
+        assert!(
+            (3.0..9.0).contains(&late),
+            "{mode}: touchdown {late} ms after nominal"
+        );
         first.push(imp);
         all.push(c);
     }

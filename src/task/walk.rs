@@ -238,7 +238,12 @@ pub fn build(
     for (k, j) in FIVE_LINK_JOINTS.iter().enumerate() {
         joint_actuator[k] = actuators
             .iter()
-            .position(|a| robot.actuators.iter().any(|r| r.name == *a && r.joint == *j))
+            .position(|a| {
+                robot
+                    .actuators
+                    .iter()
+                    .any(|r| r.name == *a && r.joint == *j)
+            })
             .ok_or_else(|| setup(format!("no actuator drives `{j}`")))?;
     }
     let (window, tau) = gains
@@ -359,7 +364,7 @@ impl WalkController {
         };
         if let Some(i) = in_window {
             self.window_ticks += 1;
-            if self.windows.last().map_or(true, |w| w.nominal != i.time) {
+            if self.windows.last().is_none_or(|w| w.nominal != i.time) {
                 self.windows.push(ImpactWindow::new(i.time, i.leg));
             }
             let foot = if i.leg == Leg::Left { 0 } else { 1 };
@@ -374,14 +379,17 @@ impl WalkController {
             }
             w.last_height = Some((t, z));
             // Touchdown not seen yet: after it when the foot is below the surface already.
-            let after = w.touchdown.map_or(false, |td| t >= td);
+            let after = w.touchdown.is_some_and(|td| t >= td);
             let gap = match w.touchdown {
                 Some(td) => t >= w.nominal.min(td) && t < w.nominal.max(td),
                 None => t >= w.nominal,
             };
-            for (k, hit) in [(leg_joints(i.leg), true), (leg_joints(i.leg.other()), false)]
-                .into_iter()
-                .flat_map(|(ks, h)| ks.map(|k| (k, h)))
+            for (k, hit) in [
+                (leg_joints(i.leg), true),
+                (leg_joints(i.leg.other()), false),
+            ]
+            .into_iter()
+            .flat_map(|(ks, h)| ks.map(|k| (k, h)))
             {
                 let (_, iv) = self.plant_joints[k];
                 let raw = tg.v[k] - obs.v[iv];
