@@ -111,6 +111,8 @@ pub struct Osc {
     /// Number of tangent rows per contact point (2 in 3-D, 1 for planar robots).
     planar: Vec<bool>,
     diag: OscDiagnostics,
+    /// Active contact indices of the last [`Osc::build`] (buffer).
+    active: Vec<usize>,
 }
 
 impl Osc {
@@ -131,7 +133,7 @@ impl Osc {
         let q0 = model.neutral();
         model::kinematics::forward_position(&model, &mut data, &q0);
         let mut jc = DMatrix::zeros(3, nv);
-        let planar = contacts
+        let planar: Vec<bool> = contacts
             .iter()
             .map(|c| {
                 c.jacobian(&model, &data, &mut jc, 0);
@@ -163,6 +165,7 @@ impl Osc {
             scratch: DMatrix::zeros(3, nv),
             jc,
             jh: DMatrix::zeros(1, nv),
+            active: Vec::with_capacity(planar.len()),
             planar,
             model,
         }
@@ -232,9 +235,13 @@ impl Osc {
         let m = &self.model;
         let nv = m.nv;
         let nu = self.actuators.len();
-        let active: Vec<usize> = (0..self.contacts.len())
-            .filter(|&i| input.contacts_active.get(i).copied().unwrap_or(false))
-            .collect();
+        // The active contact points, in a buffer kept across ticks (no allocation per tick).
+        let mut active = std::mem::take(&mut self.active);
+        active.clear();
+        active.extend(
+            (0..self.contacts.len())
+                .filter(|&i| input.contacts_active.get(i).copied().unwrap_or(false)),
+        );
         let rows_of = |i: usize| if self.planar[i] { 2 } else { 3 };
         let nl: usize = active.iter().map(|&i| rows_of(i)).sum();
         let nh = self.holonomic.len();
@@ -412,6 +419,7 @@ impl Osc {
             qp.l_in[irow + k] = lo;
             qp.u_in[irow + k] = hi;
         }
+        self.active = active;
         self.diag.solved = false;
         self.diag.solve_time = f64::NAN;
         self.diag.built_at = Some(std::time::Instant::now());
