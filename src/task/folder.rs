@@ -96,6 +96,7 @@ impl Observer for Logged<'_> {
             None => {
                 let mut msg = OscOutput::default();
                 fill_osc_output(&mut msg, (t * 1e6).round() as i64, diag);
+                msg.qp_output.solve_time = 0.0; // as RunLogger::on_tick
                 self.pending = Some((t, msg));
             }
         }

@@ -7,7 +7,8 @@
 //! (the URDF, also attached), so Foxglove's 3D panel shows the moving robot; with an OSC
 //! controller also `/osc`, its per-tick diagnostics (dairlib's `lcmt_osc_output` as JSON:
 //! every objective's y, y_des, errors, commanded and solved accelerations, costs; the QP's
-//! solution), as the LCM endpoint logs them.
+//! solution), as the LCM endpoint logs them (with `solve_time` 0: the log holds no wall-clock
+//! quantity, so the same task and seed give a bit-identical file).
 
 use super::controller::TickDiagnostics;
 use super::endpoint::{fill_osc_output, osc_output_layout, OSC_TOPIC};
@@ -270,6 +271,9 @@ impl Observer for RunLogger {
     fn on_tick(&mut self, t: f64, diag: &TickDiagnostics<'_>) {
         let mut msg = std::mem::take(&mut self.osc_msg);
         fill_osc_output(&mut msg, (t * 1e6).round() as i64, diag);
+        // Wall-clock time is left out so that a task and seed give a bit-identical log (the
+        // summary has the tick-time statistics; the LCM endpoint logs the measured times).
+        msg.qp_output.solve_time = 0.0;
         self.write_osc(t, &msg);
         self.osc_msg = msg;
     }
