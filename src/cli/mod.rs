@@ -6,6 +6,7 @@ use std::process::ExitCode;
 mod convert;
 mod endpoint;
 mod inspect;
+mod plot_speed;
 mod run;
 mod run_lcs;
 mod sweep;
@@ -36,6 +37,8 @@ enum Command {
     /// Print model quantities (for cross-checking against other libraries).
     #[command(subcommand)]
     Inspect(inspect::InspectCommand),
+    /// Plot the running speed study (Diss. Fig. 4.15) from running tasks' runs.
+    PlotSpeed(plot_speed::PlotSpeedArgs),
     /// Convert a decoded dairlib DIRCON trajectory (JSON) into the project's format.
     ConvertTrajectory(convert::ConvertArgs),
 }
@@ -50,5 +53,6 @@ pub fn main() -> ExitCode {
         Command::ServeSim(args) => endpoint::serve(args),
         Command::Inspect(cmd) => inspect::run(cmd),
         Command::ConvertTrajectory(args) => convert::run(args),
+        Command::PlotSpeed(args) => plot_speed::run(args),
     }
 }

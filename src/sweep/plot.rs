@@ -294,3 +294,161 @@ pub fn draw(path: &Path, title: &str, h: &HeatmapConfig, grid: &Grid) -> Result<
     root.present().map_err(e)?;
     Ok(())
 }
+
+/// One polyline of [`draw_lines`]: a legend label, its points and its colour.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// (x, y) points, drawn in order.
+    pub points: Vec<(f64, f64)>,
+    /// Line colour.
+    pub color: RGBColor,
+    /// Dashed (e.g. a command) instead of solid.
+    pub dashed: bool,
+}
+
+/// Draws `series` as lines on one pair of linear axes (ranges from the data, y from 0 when
+/// the data are non-negative), with a legend, to `path` (PNG). Used for time series such as
+/// the running speed study (Diss. Fig. 4.15).
+pub fn draw_lines(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<(), String> {
+    register_font();
+    let (w, h) = (900i32, 520i32);
+    let (left, right, top, bottom) = (80, 30, 60, 70);
+    let (gw, gh) = (w - left - right, h - top - bottom);
+    let pts = || series.iter().flat_map(|s| s.points.iter());
+    let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &(x, y) in pts().filter(|p| p.0.is_finite() && p.1.is_finite()) {
+        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    }
+    if !(x0 < x1) {
+        (x0, x1) = (0.0, 1.0);
+    }
+    if !(y0 <= y1) {
+        (y0, y1) = (0.0, 1.0);
+    }
+    if y0 >= 0.0 {
+        y0 = 0.0;
+    }
+    let pad = 0.05 * (y1 - y0).max(1e-9);
+    y1 += pad;
+    if y0 < 0.0 {
+        y0 -= pad;
+    }
+    let px = |x: f64| left + ((x - x0) / (x1 - x0) * gw as f64).round() as i32;
+    let py = |y: f64| top + gh - ((y - y0) / (y1 - y0) * gh as f64).round() as i32;
+    let root = BitMapBackend::new(path, (w as u32, h as u32)).into_drawing_area();
+    let e = |e: DrawingAreaErrorKind<_>| format!("drawing {}: {e}", path.display());
+    root.fill(&WHITE).map_err(e)?;
+    let style = |size: f64, pos: Pos| {
+        TextStyle::from(("sans-serif", size).into_font())
+            .pos(pos)
+            .color(&BLACK)
+    };
+    let centre = Pos::new(HPos::Center, VPos::Center);
+    root.draw(&Text::new(title.to_owned(), (w / 2, 24), style(17.0, centre)))
+        .map_err(e)?;
+    // Grid, ticks and frame.
+    let ticks = |a: f64, b: f64| {
+        let raw = (b - a) / 6.0;
+        let mag = 10f64.powf(raw.log10().floor());
+        let step = [1.0, 2.0, 5.0, 10.0]
+            .iter()
+            .map(|m| m * mag)
+            .find(|s| *s >= raw)
+            .unwrap_or(10.0 * mag);
+        let mut v = (a / step).ceil() * step;
+        let mut out = Vec::new();
+        while v <= b + 1e-9 * step {
+            out.push(v);
+            v += step;
+        }
+        out
+    };
+    let grey = RGBColor(225, 225, 225);
+    for x in ticks(x0, x1) {
+        root.draw(&PathElement::new(vec![(px(x), top), (px(x), top + gh)], grey))
+            .map_err(e)?;
+        root.draw(&Text::new(
+            short(x, x1 - x0),
+            (px(x), top + gh + 6),
+            style(12.0, Pos::new(HPos::Center, VPos::Top)),
+        ))
+        .map_err(e)?;
+    }
+    for y in ticks(y0, y1) {
+        root.draw(&PathElement::new(vec![(left, py(y)), (left + gw, py(y))], grey))
+            .map_err(e)?;
+        root.draw(&Text::new(
+            short(y, y1 - y0),
+            (left - 6, py(y)),
+            style(12.0, Pos::new(HPos::Right, VPos::Center)),
+        ))
+        .map_err(e)?;
+    }
+    root.draw(&Rectangle::new(
+        [(left, top), (left + gw, top + gh)],
+        BLACK.stroke_width(1),
+    ))
+    .map_err(e)?;
+    root.draw(&Text::new(
+        x_label.to_owned(),
+        (left + gw / 2, h - 22),
+        style(14.0, centre),
+    ))
+    .map_err(e)?;
+    root.draw(&Text::new(
+        y_label.to_owned(),
+        (18, top + gh / 2),
+        style(14.0, centre).transform(FontTransform::Rotate270),
+    ))
+    .map_err(e)?;
+    // Lines (dashed: every other segment of ~8 px), then the legend.
+    for s in series {
+        let line: Vec<(i32, i32)> = s
+            .points
+            .iter()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+            .map(|&(x, y)| (px(x), py(y)))
+            .collect();
+        if s.dashed {
+            let mut acc = 0.0;
+            for seg in line.windows(2) {
+                let (a, b) = (seg[0], seg[1]);
+                let len = (((b.0 - a.0).pow(2) + (b.1 - a.1).pow(2)) as f64).sqrt();
+                if (acc / 8.0) as i64 % 2 == 0 {
+                    root.draw(&PathElement::new(vec![a, b], s.color.stroke_width(2)))
+                        .map_err(e)?;
+                }
+                acc += len.max(1.0);
+            }
+        } else {
+            root.draw(&PathElement::new(line, s.color.stroke_width(2)))
+                .map_err(e)?;
+        }
+    }
+    for (i, s) in series.iter().enumerate() {
+        let y = top + 14 + 20 * i as i32;
+        let x = left + 14;
+        root.draw(&PathElement::new(
+            vec![(x, y), (x + 28, y)],
+            s.color.stroke_width(if s.dashed { 1 } else { 2 }),
+        ))
+        .map_err(e)?;
+        root.draw(&Text::new(
+            s.label.clone(),
+            (x + 36, y),
+            style(13.0, Pos::new(HPos::Left, VPos::Center)),
+        ))
+        .map_err(e)?;
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}
