@@ -34,7 +34,7 @@
 //! errors of that foot's objectives on the last tick before it (foot forward / lateral / vertical
 //! in the yaw frame, hip yaw, toe: the quantities of Table 4.4), averaged as absolute values;
 //! achieved vs commanded forward speed and yaw rate (means over the run after the first stride;
-//! for the speed also a 10 Hz
+//! the yaw rate also over the ticks with a yaw-rate command (`turning`); for the speed also a 10 Hz
 //! series of the stride-averaged pelvis speed for the Fig. 4.15 analogue); stance and flight
 //! durations; time with a knee motor command at its torque bound; OSC tick times. All of them
 //! stop at `fall_time`, the first tick with the pelvis less than the task's
@@ -827,6 +827,13 @@ impl Controller for RunController {
         // Skip the first stride (the start from the initial pose).
         let from = 2.0 * (self.fsm.timing().stance + self.fsm.timing().flight);
         let [cmd, got, yaw_cmd, yaw_got] = self.speed_summary(from);
+        // Yaw-rate tracking while a yaw rate is commanded (run_turn).
+        let turning: Vec<_> = self
+            .speeds
+            .iter()
+            .filter(|s| s.0 >= from && s.3.abs() > 1e-9)
+            .collect();
+        let nt = turning.len().max(1) as f64;
         Some(serde_json::json!({
             "impact_mode": format!("{:?}", self.mode),
             "impact_window": self.window,
@@ -841,6 +848,11 @@ impl Controller for RunController {
             "achieved_speed_mean": got,
             "commanded_yaw_rate_mean": yaw_cmd,
             "achieved_yaw_rate_mean": yaw_got,
+            "turning": {
+                "seconds": turning.len() as f64 * self.dt_tick,
+                "commanded_yaw_rate_mean": turning.iter().map(|s| s.3).sum::<f64>() / nt,
+                "achieved_yaw_rate_mean": turning.iter().map(|s| s.4).sum::<f64>() / nt,
+            },
             "speed_from": from,
             "speed_series": self.speed_series(),
             "stance_duration": stats(&self.stance_durations),
