@@ -108,3 +108,66 @@ fn run_section_errors_name_the_field() {
         "[{ t = 1.0, vx = 1.0 }, { t = 0.5, vx = 0.0 }]",
     );
 }
+
+/// `ctl plot-speed` (the Fig. 4.15 analogue) reads the runs' `speed_series`: the CSV has the
+/// command and one column per run with the summary's values row for row, the PNG is written,
+/// and a run without a running controller is refused with a message naming the field.
+#[test]
+fn plot_speed_tabulates_the_runs_speed_series() {
+    use std::process::Command;
+    let dir = std::env::temp_dir().join(format!("ctl-plot-speed-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let exe = env!("CARGO_BIN_EXE_ctl");
+    let o = Command::new(exe)
+        .args(["run", "--quiet", "--duration", "1.0", "--out"])
+        .arg(&dir)
+        .arg(root().join("tasks/run.toml"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run_dir = String::from_utf8_lossy(&o.stdout).trim().lines().last().unwrap().to_string();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(Path::new(&run_dir).join("summary.json")).unwrap())
+            .unwrap();
+    let series = summary["controller"]["speed_series"].as_array().unwrap().clone();
+    assert!(series.len() >= 9, "{} rows", series.len());
+    let (png, csv) = (dir.join("s.png"), dir.join("s.csv"));
+    let o = Command::new(exe)
+        .arg("plot-speed")
+        .arg(format!("a={run_dir}"))
+        .arg(format!("b={run_dir}/summary.json"))
+        .arg("--out")
+        .arg(&png)
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t,command,a,b"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), series.len());
+    for (r, s) in rows.iter().zip(&series) {
+        let s: Vec<f64> = s.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        assert!((r[0] - s[0]).abs() < 1e-6 && (r[1] - s[1]).abs() < 1e-4);
+        assert!((r[2] - s[2]).abs() < 1e-4 && (r[3] - s[2]).abs() < 1e-4);
+    }
+    // A summary without a running controller's series.
+    let bogus = dir.join("other.json");
+    std::fs::write(&bogus, r#"{"controller": {}}"#).unwrap();
+    let o = Command::new(exe)
+        .arg("plot-speed")
+        .arg(format!("x={}", bogus.display()))
+        .arg("--out")
+        .arg(dir.join("x.png"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("speed_series"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
