@@ -459,6 +459,11 @@ pub struct RunControllerConfig {
     /// law (3.17)) or `"as_printed"` (`+K_d ydot` as eq. (4.20) is printed: energy injection).
     #[serde(default = "default_slip_damping")]
     pub slip_derivative: String,
+    /// Also track the stance leg's hip yaw to 0 (default false: Diss. 4.6.3 lists only the
+    /// swing leg's β in stance; dairlib's deployed running controller tracks both hip yaws in
+    /// every state, which anchors the pelvis yaw to the stance foot and so also stops turning).
+    #[serde(default)]
+    pub stance_hip_yaw: bool,
 }
 
 /// One knot of `[controller.osc.run].command`.

@@ -23,7 +23,8 @@
 //!   the pelvis yaw frame and rotated to the world. Their weight ramps linearly from 0.5 to 4
 //!   times the gains file's over the swing ("across the duration of the trajectory", 4.8.2),
 //!   so in flight the landing foot has priority over the one that just lifted off.
-//! * **Hip yaw** β: 0. **Toe** φ: the toe angle that makes the foot level (front and rear toe
+//! * **Hip yaw** β: 0 (with `stance_hip_yaw = true` also the stance leg's, as dairlib's
+//!   deployed controller does; off by default, as Diss. 4.6.3 lists). **Toe** φ: the toe angle that makes the foot level (front and rear toe
 //!   points at one height), one Newton step on the foot pitch per tick.
 //! * **Yaw frame** (4.8.2): every translational and the rotational objective computes errors
 //!   and applies gains in the pelvis yaw frame.
@@ -155,6 +156,8 @@ pub struct RunController {
     failures: u64,
     tick_times: Vec<f64>,
     qp: OscQpSolver,
+    /// Track the stance leg's hip yaw too (`[controller.osc.run].stance_hip_yaw`).
+    stance_hip_yaw: bool,
 }
 
 /// Builds the running controller of `task` for a plant with coordinates `q_names`, `v_names`
@@ -422,6 +425,7 @@ pub fn build(
         failures: 0,
         tick_times: Vec::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
+        stance_hip_yaw: run.stance_hip_yaw,
     })
 }
 
@@ -630,6 +634,14 @@ impl RunController {
         }
         for leg in 0..2 {
             if stance_leg == Some(leg) {
+                if self.stance_hip_yaw {
+                    set_ref(
+                        &mut self.input.references[ro.hip_yaw[leg]],
+                        &[0.0],
+                        &[0.0],
+                        &[0.0],
+                    );
+                }
                 continue;
             }
             let s = &mut self.swing[leg];
