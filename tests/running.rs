@@ -126,11 +126,20 @@ fn plot_speed_tabulates_the_runs_speed_series() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let run_dir = String::from_utf8_lossy(&o.stdout).trim().lines().last().unwrap().to_string();
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(Path::new(&run_dir).join("summary.json")).unwrap())
-            .unwrap();
-    let series = summary["controller"]["speed_series"].as_array().unwrap().clone();
+    let run_dir = String::from_utf8_lossy(&o.stdout)
+        .trim()
+        .lines()
+        .last()
+        .unwrap()
+        .to_string();
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(Path::new(&run_dir).join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    let series = summary["controller"]["speed_series"]
+        .as_array()
+        .unwrap()
+        .clone();
     assert!(series.len() >= 9, "{} rows", series.len());
     let (png, csv) = (dir.join("s.png"), dir.join("s.csv"));
     let o = Command::new(exe)
@@ -153,7 +162,12 @@ fn plot_speed_tabulates_the_runs_speed_series() {
         .collect();
     assert_eq!(rows.len(), series.len());
     for (r, s) in rows.iter().zip(&series) {
-        let s: Vec<f64> = s.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        let s: Vec<f64> = s
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect();
         assert!((r[0] - s[0]).abs() < 1e-6 && (r[1] - s[1]).abs() < 1e-4);
         assert!((r[2] - s[2]).abs() < 1e-4 && (r[3] - s[2]).abs() < 1e-4);
     }

@@ -40,8 +40,7 @@ fn load(path: &Path) -> Result<(Vec<[f64; 3]>, Option<f64>), String> {
     } else {
         path.to_path_buf()
     };
-    let text =
-        std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
     let v: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
     let series = v["controller"]["speed_series"].as_array().ok_or_else(|| {

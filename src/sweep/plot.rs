@@ -328,10 +328,13 @@ pub fn draw_lines(
     for &(x, y) in pts().filter(|p| p.0.is_finite() && p.1.is_finite()) {
         (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
     }
-    if !(x0 < x1) {
+    if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
         (x0, x1) = (0.0, 1.0);
     }
-    if !(y0 <= y1) {
+    if y0
+        .partial_cmp(&y1)
+        .is_none_or(|o| o == std::cmp::Ordering::Greater)
+    {
         (y0, y1) = (0.0, 1.0);
     }
     if y0 >= 0.0 {
@@ -353,8 +356,12 @@ pub fn draw_lines(
             .color(&BLACK)
     };
     let centre = Pos::new(HPos::Center, VPos::Center);
-    root.draw(&Text::new(title.to_owned(), (w / 2, 24), style(17.0, centre)))
-        .map_err(e)?;
+    root.draw(&Text::new(
+        title.to_owned(),
+        (w / 2, 24),
+        style(17.0, centre),
+    ))
+    .map_err(e)?;
     // Grid, ticks and frame.
     let ticks = |a: f64, b: f64| {
         let raw = (b - a) / 6.0;
@@ -374,8 +381,11 @@ pub fn draw_lines(
     };
     let grey = RGBColor(225, 225, 225);
     for x in ticks(x0, x1) {
-        root.draw(&PathElement::new(vec![(px(x), top), (px(x), top + gh)], grey))
-            .map_err(e)?;
+        root.draw(&PathElement::new(
+            vec![(px(x), top), (px(x), top + gh)],
+            grey,
+        ))
+        .map_err(e)?;
         root.draw(&Text::new(
             short(x, x1 - x0),
             (px(x), top + gh + 6),
@@ -384,8 +394,11 @@ pub fn draw_lines(
         .map_err(e)?;
     }
     for y in ticks(y0, y1) {
-        root.draw(&PathElement::new(vec![(left, py(y)), (left + gw, py(y))], grey))
-            .map_err(e)?;
+        root.draw(&PathElement::new(
+            vec![(left, py(y)), (left + gw, py(y))],
+            grey,
+        ))
+        .map_err(e)?;
         root.draw(&Text::new(
             short(y, y1 - y0),
             (left - 6, py(y)),
