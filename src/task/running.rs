@@ -23,7 +23,8 @@
 //!   the pelvis yaw frame and rotated to the world. Their weight ramps linearly from 0.5 to 4
 //!   times the gains file's over the swing ("across the duration of the trajectory", 4.8.2),
 //!   so in flight the landing foot has priority over the one that just lifted off.
-//! * **Hip yaw** β: 0. **Toe** φ: the toe angle that makes the foot level (front and rear toe
+//! * **Hip yaw** β: 0 (with `stance_hip_yaw = true` also the stance leg's, as dairlib's
+//!   deployed controller does; off by default, as Diss. 4.6.3 lists). **Toe** φ: the toe angle that makes the foot level (front and rear toe
 //!   points at one height), one Newton step on the foot pitch per tick.
 //! * **Yaw frame** (4.8.2): every translational and the rotational objective computes errors
 //!   and applies gains in the pelvis yaw frame.
@@ -34,7 +35,7 @@
 //! errors of that foot's objectives on the last tick before it (foot forward / lateral / vertical
 //! in the yaw frame, hip yaw, toe: the quantities of Table 4.4), averaged as absolute values;
 //! achieved vs commanded forward speed and yaw rate (means over the run after the first stride;
-//! for the speed also a 10 Hz
+//! the yaw rate also over the ticks with a yaw-rate command (`turning`); for the speed also a 10 Hz
 //! series of the stride-averaged pelvis speed for the Fig. 4.15 analogue); stance and flight
 //! durations; time with a knee motor command at its torque bound; OSC tick times. All of them
 //! stop at `fall_time`, the first tick with the pelvis less than the task's
@@ -155,6 +156,8 @@ pub struct RunController {
     failures: u64,
     tick_times: Vec<f64>,
     qp: OscQpSolver,
+    /// Track the stance leg's hip yaw too (`[controller.osc.run].stance_hip_yaw`).
+    stance_hip_yaw: bool,
 }
 
 /// Builds the running controller of `task` for a plant with coordinates `q_names`, `v_names`
@@ -422,6 +425,7 @@ pub fn build(
         failures: 0,
         tick_times: Vec::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
+        stance_hip_yaw: run.stance_hip_yaw,
     })
 }
 
@@ -630,6 +634,14 @@ impl RunController {
         }
         for leg in 0..2 {
             if stance_leg == Some(leg) {
+                if self.stance_hip_yaw {
+                    set_ref(
+                        &mut self.input.references[ro.hip_yaw[leg]],
+                        &[0.0],
+                        &[0.0],
+                        &[0.0],
+                    );
+                }
                 continue;
             }
             let s = &mut self.swing[leg];
@@ -827,6 +839,13 @@ impl Controller for RunController {
         // Skip the first stride (the start from the initial pose).
         let from = 2.0 * (self.fsm.timing().stance + self.fsm.timing().flight);
         let [cmd, got, yaw_cmd, yaw_got] = self.speed_summary(from);
+        // Yaw-rate tracking while a yaw rate is commanded (run_turn).
+        let turning: Vec<_> = self
+            .speeds
+            .iter()
+            .filter(|s| s.0 >= from && s.3.abs() > 1e-9)
+            .collect();
+        let nt = turning.len().max(1) as f64;
         Some(serde_json::json!({
             "impact_mode": format!("{:?}", self.mode),
             "impact_window": self.window,
@@ -841,6 +860,11 @@ impl Controller for RunController {
             "achieved_speed_mean": got,
             "commanded_yaw_rate_mean": yaw_cmd,
             "achieved_yaw_rate_mean": yaw_got,
+            "turning": {
+                "seconds": turning.len() as f64 * self.dt_tick,
+                "commanded_yaw_rate_mean": turning.iter().map(|s| s.3).sum::<f64>() / nt,
+                "achieved_yaw_rate_mean": turning.iter().map(|s| s.4).sum::<f64>() / nt,
+            },
             "speed_from": from,
             "speed_series": self.speed_series(),
             "stance_duration": stats(&self.stance_durations),
