@@ -434,6 +434,99 @@ pub struct OscControllerConfig {
     /// The running controller's settings (`reference = "run"`, Diss. 4.6).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub run: Option<RunControllerConfig>,
+    /// The tray tasks' C3 MPC beside the Franka OSC (`reference = "tray"`, Diss. 5.5).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tray: Option<TrayControllerConfig>,
+}
+
+/// `[controller.osc.tray]`: the tray MPC in closed loop (Diss. 5.5.3-5.5.4, 5.6): the targets
+/// in sequence, the solve-latency model on the simulated clock, the latency compensation of
+/// eq. (5.12) and the end-effector force objective of eq. (5.13). The C3 parameters and the
+/// MPC model are the gains file's `[c3]` (Tables 5.3/5.4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrayControllerConfig {
+    /// Name of the tray in `[[world.objects]]` (default `"tray"`).
+    #[serde(default = "default_tray_object")]
+    pub object: String,
+    /// Targets in sequence (Diss. Table 5.1); the next is given once the tray has been within
+    /// `reach_radius` of this one for its `idle` time. At least one.
+    pub targets: Vec<TrayTargetConfig>,
+    /// Distance of the tray from its target position that counts as reached (m, > 0; Diss.
+    /// 5.6.1: 5 cm).
+    #[serde(default = "default_reach_radius")]
+    pub reach_radius: f64,
+    /// Projection of C3: `"c3plus"` (default), `"qp"` or `"miqp"`.
+    #[serde(default = "default_projection")]
+    pub projection: String,
+    /// Modeled solve latency (s, > 0): a plan enters the loop this long after the state it was
+    /// solved from was measured (architecture.md, "Time").
+    #[serde(default = "default_solve_latency")]
+    pub solve_latency: f64,
+    /// Use each solve's measured wall time as its latency instead (host-dependent runs).
+    #[serde(default)]
+    pub measured_latency: bool,
+    /// α of the filtered solve time τ̄ ← (1 − α) t + α τ̄ (dairlib's tray value 0.95), in [0, 1).
+    #[serde(default = "default_filter_alpha")]
+    pub solve_time_filter_alpha: f64,
+    /// Start each solve from the previous plan's end-effector state at τ̄ (eq. 5.12).
+    #[serde(default = "default_true")]
+    pub predict_ee: bool,
+    /// Saturation of the prediction (m/s², > 0): the predicted end-effector position stays
+    /// within a·dt² and its velocity within a·dt of the measured (dt: the planning step;
+    /// dairlib's tray controller: 10).
+    #[serde(default = "default_prediction_accel")]
+    pub prediction_max_accel: f64,
+    /// Track the plan's end-effector force (the ‖λ − λ_ee‖²_W term of eq. 5.13).
+    #[serde(default = "default_true")]
+    pub force_objective: bool,
+    /// W of eq. (5.13) (1/N², > 0), on each force component.
+    #[serde(default = "default_w_force")]
+    pub w_force: f64,
+}
+
+/// One target of the tray task (Diss. Table 5.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrayTargetConfig {
+    /// Tray position (m, world).
+    pub tray: [f64; 3],
+    /// End-effector position (m, world).
+    pub ee: [f64; 3],
+    /// Tray orientation as a quaternion [w, x, y, z] (default identity).
+    #[serde(default = "default_identity_quat")]
+    pub tray_quaternion: [f64; 4],
+    /// How long the tray must stay within reach before the next target is given (s, >= 0).
+    #[serde(default)]
+    pub idle: f64,
+}
+
+fn default_tray_object() -> String {
+    "tray".into()
+}
+fn default_reach_radius() -> f64 {
+    0.05
+}
+fn default_projection() -> String {
+    "c3plus".into()
+}
+fn default_solve_latency() -> f64 {
+    0.025
+}
+fn default_filter_alpha() -> f64 {
+    0.95
+}
+fn default_true() -> bool {
+    true
+}
+fn default_prediction_accel() -> f64 {
+    10.0
+}
+fn default_w_force() -> f64 {
+    1.0
+}
+fn default_identity_quat() -> [f64; 4] {
+    [1.0, 0.0, 0.0, 0.0]
 }
 
 /// `[controller.osc.run]`: the running controller's commands and the choices the dissertation
@@ -1023,6 +1116,62 @@ fn check_success(sc: &SuccessConfig, robot: &RobotConfig, c: &mut Checker) {
     c.finite(p.join("from"), sc.from);
 }
 
+fn check_tray(tray: Option<&TrayControllerConfig>, p: &KeyPath, c: &mut Checker) {
+    let Some(t) = tray else {
+        c.value(
+            p.join("reference"),
+            "reference = \"tray\" needs a [controller.osc.tray] section",
+            "[controller.osc.tray] with targets = [{ tray = [..], ee = [..] }]",
+        );
+        return;
+    };
+    let tp = p.join("tray");
+    if t.targets.is_empty() {
+        c.value(
+            tp.join("targets"),
+            "no targets",
+            "at least one { tray = [x, y, z], ee = [x, y, z] }",
+        );
+    }
+    for (i, g) in t.targets.iter().enumerate() {
+        let gp = tp.join("targets").join(i);
+        for (k, x) in g.tray.iter().enumerate() {
+            c.finite(gp.join("tray").join(k), *x);
+        }
+        for (k, x) in g.ee.iter().enumerate() {
+            c.finite(gp.join("ee").join(k), *x);
+        }
+        let n2: f64 = g.tray_quaternion.iter().map(|x| x * x).sum();
+        if !(n2.is_finite() && (n2.sqrt() - 1.0).abs() < 1e-3) {
+            c.value(
+                gp.join("tray_quaternion"),
+                format!("|q| = {:.4}", n2.sqrt()),
+                "a unit quaternion [w, x, y, z]",
+            );
+        }
+        c.non_negative(gp.join("idle"), g.idle);
+    }
+    c.positive(tp.join("reach_radius"), t.reach_radius);
+    if !["c3plus", "qp", "miqp"].contains(&t.projection.as_str()) {
+        c.value(
+            tp.join("projection"),
+            format!("unknown projection `{}`", t.projection),
+            "\"c3plus\", \"qp\" or \"miqp\"",
+        );
+    }
+    c.positive(tp.join("solve_latency"), t.solve_latency);
+    let a = t.solve_time_filter_alpha;
+    if !(0.0..1.0).contains(&a) {
+        c.value(
+            tp.join("solve_time_filter_alpha"),
+            format!("solve_time_filter_alpha = {a}"),
+            "in [0, 1)",
+        );
+    }
+    c.positive(tp.join("prediction_max_accel"), t.prediction_max_accel);
+    c.positive(tp.join("w_force"), t.w_force);
+}
+
 fn check_run(run: Option<&RunControllerConfig>, p: &KeyPath, c: &mut Checker) {
     let Some(run) = run else {
         c.value(
@@ -1108,17 +1257,20 @@ fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checke
                 ),
             );
         }
-        if !["hold", "gait", "jump", "run"].contains(&osc.reference.as_str()) {
+        if !["hold", "gait", "jump", "run", "tray"].contains(&osc.reference.as_str()) {
             c.value(
                 p.join("reference"),
                 format!("unknown reference `{}`", osc.reference),
-                "\"hold\", \"gait\", \"jump\" or \"run\"",
+                "\"hold\", \"gait\", \"jump\", \"run\" or \"tray\"",
             );
         }
         if osc.reference == "run" {
             check_run(osc.run.as_ref(), &p, c);
         }
-        if !["hold", "run"].contains(&osc.reference.as_str()) && osc.trajectory.is_none() {
+        if osc.reference == "tray" {
+            check_tray(osc.tray.as_ref(), &p, c);
+        }
+        if !["hold", "run", "tray"].contains(&osc.reference.as_str()) && osc.trajectory.is_none() {
             c.value(
                 p.join("reference"),
                 format!(

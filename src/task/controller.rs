@@ -140,6 +140,11 @@ pub fn build_with_start(
             let r = super::running::build(task, q_names, v_names, &actuators)?;
             Ok((Box::new(r), None))
         }
+        "tray" => {
+            let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
+            let t = super::tray::build(task, q_names, v_names, &names)?;
+            Ok((Box::new(t), None))
+        }
         "gait" => {
             let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
             let w = super::walk::build(task, q_names, v_names, &names)?;

@@ -14,6 +14,7 @@ pub mod logging;
 pub mod osc;
 pub mod run;
 pub mod running;
+pub mod tray;
 pub mod walk;
 
 use crate::config::{self, ContactLawKind, LoadedTask, ObjectShape, RobotConfig, WorldConfig};

@@ -1,0 +1,713 @@
+//! The tray tasks' pipeline (Diss. ch. 5): the C3 MPC of the tray ([`TrayMpc`], Diss. 5.4-5.5,
+//! Tables 5.3/5.4) re-planned from the measured simulator state, asynchronously beside the
+//! 1 kHz Franka OSC of Diss. (5.13)-(5.15) that tracks its plan.
+//!
+//! - **State map** (5.4.1): the LCS state is the end-effector point (the plate centre, by
+//!   forward kinematics of the controller's arm model: position and `J v`) and the tray pose and
+//!   twist read by coordinate name from the plant (`<tray>_qw .. <tray>_vz`, world frame).
+//! - **Asynchronous MPC on the simulated clock** (architecture.md, "Time"): a solve starts from
+//!   the state measured at its start; its plan is used only from its end, `solve_latency` later
+//!   (or its measured wall time with `measured_latency`); the next solve starts when the last one
+//!   has finished (dairlib's tray controller runs C3 as fast as it can). The solve itself runs
+//!   in the tick that starts it, so a run is deterministic.
+//! - **Latency compensation** (eq. 5.12, c3.md 6.2): with τ̄ the filtered average solve time
+//!   (`τ̄ ← (1 − α) t + α τ̄`), a solve starts from the previous plan's state at `t + τ̄` for the
+//!   end effector only (position and velocity), saturated to `a·dt²` / `a·dt` around the
+//!   measured values, and only while the end effector moves (> 1 cm/s, as dairlib); the tray
+//!   state is always the measured one.
+//! - **Plan → trajectories** (5.5.4, c3.md 6.4): knots `t_i = t_start + τ̄ + i·dt`, i = 0..N−1,
+//!   of the plan z_sol; the end-effector position q_ee(t) and force u_lcs(t) are first-order holds
+//!   between them (held outside), ẏ_des the slope of q_ee(t), ÿ_des = 0.
+//! - **OSC** (5.13)-(5.15): the gains file's objectives: a translational objective on the plate
+//!   centre tracking q_ee(t), a rotational one holding the neutral orientation [1, 0, 0, 0], a
+//!   joint objective holding `panda_joint2` ("elbow down") at its initial angle; torque limits;
+//!   the reflected inertia of Table 3.2 is in the model's mass matrix ([`super::build_model`]).
+//!   The force term ‖λ − λ_ee‖²_W: λ (3 decision variables appended to the OSC's QP) is the force
+//!   the plate exerts on what it carries, world frame, so the arm's dynamics (5.14) read
+//!   `M v̇ + C = u − J_eeᵀ λ`. The LCS's u_lcs drives the 0.37 kg plate point mass *including its
+//!   weight*, while the arm model carries the plate's mass itself, so the target is
+//!   `λ_ee = u_lcs − m_ee g e_z` (the plate's own inertia is the OSC's, through M).
+//! - **Targets** (Table 5.1, 5.6.1): in sequence; a target counts as reached when the tray is
+//!   within `reach_radius` of it; the next is given once it has stayed there for its idle time.
+
+use super::controller::Controller;
+use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings, time_stats};
+use super::{build_model, CoordinateMap, TaskError};
+use crate::config::{LoadedTask, TrayControllerConfig};
+use crate::control::c3::tray::{NQ, NU, NX};
+use crate::control::c3::tray_mpc::TrayMpc;
+use crate::control::c3::Projection;
+use crate::control::osc::objective::{ObjectiveKind, Reference};
+use crate::control::osc::qp::{OscQpSolver, QpData};
+use crate::control::osc::{Osc, TickInput};
+use crate::model::constraints::BodyPoint;
+use crate::plant::Observation;
+use nalgebra::{DVector, Vector3};
+use std::time::Instant;
+
+/// A plan as time-parameterised knots.
+#[derive(Debug, Clone)]
+struct TimedPlan {
+    /// Time of knot 0 (s, simulated clock).
+    t0: f64,
+    /// Knot spacing (s).
+    dt: f64,
+    /// LCS state per knot (19).
+    x: Vec<DVector<f64>>,
+    /// u_lcs per knot (3).
+    u: Vec<Vector3<f64>>,
+}
+
+impl TimedPlan {
+    /// Segment index and fraction of time `t` (clamped to the knots).
+    fn locate(&self, t: f64) -> (usize, f64, bool) {
+        let n = self.x.len();
+        let s = (t - self.t0) / self.dt;
+        if s <= 0.0 || n < 2 {
+            return (0, 0.0, false);
+        }
+        if s >= (n - 1) as f64 {
+            return (n - 2, 1.0, false);
+        }
+        let i = s.floor() as usize;
+        (i, s - i as f64, true)
+    }
+
+    /// The state at `t` (first-order hold).
+    fn state(&self, t: f64) -> DVector<f64> {
+        if self.x.len() < 2 {
+            return self.x[0].clone();
+        }
+        let (i, f, _) = self.locate(t);
+        &self.x[i] * (1.0 - f) + &self.x[i + 1] * f
+    }
+
+    /// End-effector position and its slope at `t` (zero outside the knots).
+    fn ee(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        let p = |k: usize| Vector3::new(self.x[k][0], self.x[k][1], self.x[k][2]);
+        if self.x.len() < 2 {
+            return (p(0), Vector3::zeros());
+        }
+        let (i, f, inside) = self.locate(t);
+        let slope = if inside {
+            (p(i + 1) - p(i)) / self.dt
+        } else {
+            Vector3::zeros()
+        };
+        (p(i) * (1.0 - f) + p(i + 1) * f, slope)
+    }
+
+    /// u_lcs at `t` (first-order hold).
+    fn force(&self, t: f64) -> Vector3<f64> {
+        if self.u.len() < 2 {
+            return self.u[0];
+        }
+        let (i, f, _) = self.locate(t);
+        self.u[i] * (1.0 - f) + self.u[i + 1] * f
+    }
+}
+
+/// One target of the sequence, in LCS coordinates.
+#[derive(Debug, Clone)]
+struct Target {
+    tray: Vector3<f64>,
+    x_des: DVector<f64>,
+    idle: f64,
+}
+
+/// Per-target record for the summary.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+struct TargetRecord {
+    /// When the target was given (s).
+    given_at: f64,
+    /// First time the tray was within reach (s).
+    reached_at: Option<f64>,
+    /// Closest distance of the tray to the target position while it was current (m).
+    min_distance: f64,
+}
+
+/// The tray MPC + Franka OSC controller.
+#[derive(Debug)]
+pub struct TrayController {
+    osc: Osc,
+    qp: OscQpSolver,
+    aug: QpData,
+    map: CoordinateMap,
+    q: DVector<f64>,
+    v: DVector<f64>,
+    input: TickInput,
+    to_plant: Vec<Option<usize>>,
+    u: Vec<f64>,
+    /// Objective indices: end-effector position, orientation, joint.
+    k_ee: usize,
+    k_rot: Option<usize>,
+    k_joint: Option<usize>,
+    ee_point: BodyPoint,
+    /// Plant indices of the tray's first position / velocity coordinate.
+    tray_q: usize,
+    tray_v: usize,
+    mpc: TrayMpc,
+    cfg: TrayControllerConfig,
+    horizon: usize,
+    plan_dt: f64,
+    n_lambda: usize,
+    ee_mass: f64,
+    gravity: f64,
+    targets: Vec<Target>,
+    current: usize,
+    within_since: Option<f64>,
+    records: Vec<TargetRecord>,
+    started: bool,
+    hold_ee: Vector3<f64>,
+    /// The plan in use and the one being solved (with the time it becomes available).
+    active: Option<TimedPlan>,
+    pending: Option<(f64, TimedPlan)>,
+    next_solve_at: f64,
+    tau_bar: f64,
+    // Statistics.
+    solve_wall: Vec<f64>,
+    plans_used: u64,
+    mpc_errors: u64,
+    mpc_fallbacks: u64,
+    predictions: u64,
+    prediction_saturated: u64,
+    osc_failures: u64,
+    tick_times: Vec<f64>,
+    ee_err_sq: f64,
+    ee_err_max: f64,
+    force_err_sq: f64,
+    ticks: u64,
+    last_t: f64,
+    last_tray: Vector3<f64>,
+    last_tray_quat: [f64; 4],
+    first_error: Option<String>,
+    /// A fixed end-effector trajectory instead of the MPC's (tests of the OSC alone).
+    ee_override: Option<Override>,
+}
+
+/// An end-effector trajectory for [`TrayController::track`]: time (s) to position (m), velocity
+/// (m/s) and the force target λ_ee (N, what the plate exerts on what it carries).
+pub type EeTrajectory = Box<dyn Fn(f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) + Send>;
+
+struct Override(EeTrajectory);
+
+impl std::fmt::Debug for Override {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Override(..)")
+    }
+}
+
+fn parse_projection(name: &str) -> Result<Projection, TaskError> {
+    match name {
+        "c3plus" => Ok(Projection::C3Plus),
+        "qp" => Ok(Projection::Qp { alpha: 0.01 }),
+        "miqp" => Ok(Projection::Miqp { big_m: 1000.0 }),
+        other => Err(TaskError::Setup(format!(
+            "controller.osc.tray.projection: unknown `{other}`"
+        ))),
+    }
+}
+
+/// Builds the tray controller of `task` for a plant with coordinates `q_names`, `v_names` and
+/// actuators `actuators` (plant order, names).
+pub fn build(
+    task: &LoadedTask,
+    q_names: &[String],
+    v_names: &[String],
+    actuators: &[String],
+) -> Result<TrayController, TaskError> {
+    let setup = TaskError::Setup;
+    let (cfg, g) = osc_sections(task)?;
+    let tcfg = cfg
+        .tray
+        .clone()
+        .ok_or_else(|| setup("reference = \"tray\" needs [controller.osc.tray]".into()))?;
+    let c3g = task
+        .gains
+        .as_ref()
+        .and_then(|g| g.c3.as_ref())
+        .ok_or_else(|| setup("reference = \"tray\" needs a gains file with [c3]".into()))?;
+    let robot = task.controller_model();
+    let m = build_model(robot)?;
+    let objectives = build_objectives(&m, robot, cfg, g)?;
+    let k_ee = objectives
+        .iter()
+        .position(|o| matches!(o.kind, ObjectiveKind::Translational { .. }))
+        .ok_or_else(|| {
+            setup("the tray OSC needs a translational (end-effector) objective".into())
+        })?;
+    let ee_point = match &objectives[k_ee].kind {
+        ObjectiveKind::Translational { point, relative_to } if relative_to.is_empty() => {
+            point.clone()
+        }
+        _ => {
+            return Err(setup(format!(
+                "objective `{}`: the end-effector objective must be in the world",
+                objectives[k_ee].name
+            )))
+        }
+    };
+    let k_rot = objectives
+        .iter()
+        .position(|o| matches!(o.kind, ObjectiveKind::Rotational { .. }));
+    let k_joint = objectives
+        .iter()
+        .position(|o| matches!(o.kind, ObjectiveKind::Joint { .. }));
+    let (osc_acts, to_plant) = osc_actuators(robot, &m, actuators)?;
+    let settings = osc_settings(g, cfg, m.nv);
+    let map = CoordinateMap::new(q_names, v_names, &m)?;
+    let obj = &tcfg.object;
+    let find = |names: &[String], n: String| {
+        names
+            .iter()
+            .position(|x| *x == n)
+            .ok_or_else(|| setup(format!("controller.osc.tray.object: the plant has no `{n}`")))
+    };
+    let tray_q = find(q_names, format!("{obj}_qw"))?;
+    let tray_v = find(v_names, format!("{obj}_wx"))?;
+    let projection = parse_projection(&tcfg.projection)?;
+    let targets: Vec<Target> = tcfg
+        .targets
+        .iter()
+        .map(|t| {
+            let mut x = DVector::zeros(NX);
+            x.fixed_rows_mut::<3>(0).copy_from_slice(&t.ee);
+            x.fixed_rows_mut::<4>(3).copy_from_slice(&t.tray_quaternion);
+            x.fixed_rows_mut::<3>(7).copy_from_slice(&t.tray);
+            Target {
+                tray: Vector3::from(t.tray),
+                x_des: x,
+                idle: t.idle,
+            }
+        })
+        .collect();
+    let first = targets
+        .first()
+        .ok_or_else(|| setup("controller.osc.tray.targets is empty".into()))?;
+    let mpc = super::c3::tray_mpc(c3g, projection, first.x_des.clone())?;
+    let model = mpc.model();
+    let (ee_mass, gravity, n_lambda) = (model.ee_mass, model.gravity, model.num_lambda());
+    let (nq, nv, nobj) = (m.nq, m.nv, objectives.len());
+    let input = TickInput {
+        references: vec![None; nobj],
+        weight_scale: vec![1.0; nobj],
+        kd_scale: vec![1.0; nobj],
+        vel_err: vec![None; nobj],
+        contacts_active: vec![],
+        lambda_des: vec![],
+    };
+    let ntargets = targets.len();
+    Ok(TrayController {
+        osc: Osc::new(m, settings, objectives, vec![], vec![], osc_acts),
+        qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
+        aug: QpData::default(),
+        map,
+        q: DVector::zeros(nq),
+        v: DVector::zeros(nv),
+        input,
+        u: vec![0.0; actuators.len()],
+        to_plant,
+        k_ee,
+        k_rot,
+        k_joint,
+        ee_point,
+        tray_q,
+        tray_v,
+        horizon: c3g.n as usize,
+        plan_dt: c3g.dt,
+        n_lambda,
+        ee_mass,
+        gravity,
+        mpc,
+        cfg: tcfg,
+        targets,
+        current: 0,
+        within_since: None,
+        records: vec![TargetRecord::default(); ntargets],
+        started: false,
+        hold_ee: Vector3::zeros(),
+        active: None,
+        pending: None,
+        next_solve_at: 0.0,
+        tau_bar: 0.0,
+        solve_wall: Vec::new(),
+        plans_used: 0,
+        mpc_errors: 0,
+        mpc_fallbacks: 0,
+        predictions: 0,
+        prediction_saturated: 0,
+        osc_failures: 0,
+        tick_times: Vec::new(),
+        ee_err_sq: 0.0,
+        ee_err_max: 0.0,
+        force_err_sq: 0.0,
+        ticks: 0,
+        last_t: 0.0,
+        last_tray: Vector3::zeros(),
+        last_tray_quat: [1.0, 0.0, 0.0, 0.0],
+        first_error: None,
+        ee_override: None,
+    })
+}
+
+impl TrayController {
+    /// The measured LCS state (Diss. 5.4.1 order) from the plant observation, with the arm's
+    /// kinematics of the last [`Osc::update`].
+    fn lcs_state(&self, obs: &Observation) -> DVector<f64> {
+        let d = self.osc.data();
+        let p = self.ee_point.position(d);
+        let pv = self.ee_point.velocity(d);
+        let mut x = DVector::zeros(NX);
+        x.fixed_rows_mut::<3>(0).copy_from(&p);
+        for k in 0..7 {
+            x[3 + k] = obs.q[self.tray_q + k];
+        }
+        x.fixed_rows_mut::<3>(NQ).copy_from(&pv);
+        for k in 0..6 {
+            x[NQ + 3 + k] = obs.v[self.tray_v + k];
+        }
+        x
+    }
+
+    /// Eq. (5.12): the end-effector part of `x` replaced by the active plan's state at `t + τ̄`,
+    /// saturated around the measured values.
+    fn predict(&mut self, t: f64, x: &mut DVector<f64>) {
+        let Some(plan) = &self.active else { return };
+        if !self.cfg.predict_ee || self.tau_bar <= 0.0 {
+            return;
+        }
+        let v_ee = x.fixed_rows::<3>(NQ).norm();
+        if v_ee <= 0.01 {
+            return;
+        }
+        let xp = plan.state(t + self.tau_bar);
+        let a = self.cfg.prediction_max_accel;
+        let (dp, dv) = (a * self.plan_dt * self.plan_dt, a * self.plan_dt);
+        let mut saturated = false;
+        for (i, lim) in [(0, dp), (1, dp), (2, dp), (NQ, dv), (NQ + 1, dv), (NQ + 2, dv)] {
+            let c = xp[i].clamp(x[i] - lim, x[i] + lim);
+            saturated |= c != xp[i];
+            x[i] = c;
+        }
+        self.predictions += 1;
+        if saturated {
+            self.prediction_saturated += 1;
+        }
+    }
+
+    /// Starts a solve at time `t` from the measured LCS state `x`.
+    fn start_solve(&mut self, t: f64, mut x: DVector<f64>) {
+        self.predict(t, &mut x);
+        let wall = Instant::now();
+        let result = self.mpc.solve(&x).map(|p| (p.z.clone(), p.fallback));
+        let elapsed = wall.elapsed().as_secs_f64();
+        self.solve_wall.push(elapsed);
+        let latency = if self.cfg.measured_latency {
+            elapsed.max(1e-4)
+        } else {
+            self.cfg.solve_latency
+        };
+        let alpha = self.cfg.solve_time_filter_alpha;
+        self.tau_bar = if self.tau_bar <= 0.0 {
+            latency
+        } else {
+            (1.0 - alpha) * latency + alpha * self.tau_bar
+        };
+        self.next_solve_at = t + latency;
+        match result {
+            Ok((z, fallback)) => {
+                if fallback {
+                    self.mpc_fallbacks += 1;
+                }
+                let nl = self.n_lambda;
+                let knots = self.horizon.min(z.len());
+                let plan = TimedPlan {
+                    t0: t + self.tau_bar,
+                    dt: self.plan_dt,
+                    x: z[..knots].iter().map(|z| z.rows(0, NX).into_owned()).collect(),
+                    u: z[..knots]
+                        .iter()
+                        .map(|z| Vector3::new(z[NX + nl], z[NX + nl + 1], z[NX + nl + 2]))
+                        .collect(),
+                };
+                debug_assert_eq!(NU, 3);
+                self.pending = Some((t + latency, plan));
+            }
+            Err(e) => {
+                self.mpc_errors += 1;
+                if self.first_error.is_none() {
+                    self.first_error = Some(format!("t = {t:.3} s: {e}"));
+                }
+            }
+        }
+    }
+
+    /// Target bookkeeping at time `t` with the tray at `p`.
+    fn update_target(&mut self, t: f64, p: &Vector3<f64>) {
+        let tg = &self.targets[self.current];
+        let dist = (p - tg.tray).norm();
+        let rec = &mut self.records[self.current];
+        rec.min_distance = rec.min_distance.min(dist);
+        if dist <= self.cfg.reach_radius {
+            if rec.reached_at.is_none() {
+                rec.reached_at = Some(t);
+            }
+            let since = *self.within_since.get_or_insert(t);
+            if t - since >= tg.idle && self.current + 1 < self.targets.len() {
+                self.current += 1;
+                self.within_since = None;
+                self.records[self.current] = TargetRecord {
+                    given_at: t,
+                    reached_at: None,
+                    min_distance: f64::INFINITY,
+                };
+                // set_target only fails on a wrong length, which build rules out.
+                let _ = self.mpc.set_target(self.targets[self.current].x_des.clone());
+            }
+        } else {
+            self.within_since = None;
+        }
+    }
+
+    fn tick_inner(&mut self, obs: &Observation) {
+        let t = obs.t;
+        self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
+        self.osc.update(&self.q, &self.v, &self.input);
+        if !self.started {
+            self.started = true;
+            self.hold_ee = self.ee_point.position(self.osc.data());
+            let nobj = self.osc.objectives.len();
+            for k in 0..nobj {
+                let dim = self.osc.objectives[k].dim();
+                let y = if Some(k) == self.k_rot {
+                    DVector::from_vec(vec![1.0, 0.0, 0.0, 0.0])
+                } else if Some(k) == self.k_joint {
+                    let ObjectiveKind::Joint { coords } = &self.osc.objectives[k].kind else {
+                        unreachable!()
+                    };
+                    DVector::from_iterator(dim, coords.iter().map(|&(iq, _)| self.q[iq]))
+                } else {
+                    // Other objectives (and the end effector until the first plan): hold.
+                    let mut ev = self.osc.objectives[k].workspace(self.osc.model.nv);
+                    let mut scratch = nalgebra::DMatrix::zeros(3, self.osc.model.nv);
+                    self.osc.objectives[k].kinematics(
+                        &self.osc.model,
+                        self.osc.data(),
+                        &self.q,
+                        &self.v,
+                        &mut ev,
+                        &mut scratch,
+                    );
+                    ev.y
+                };
+                self.input.references[k] = Some(Reference {
+                    y,
+                    ydot: DVector::zeros(dim),
+                    yddot: DVector::zeros(dim),
+                });
+            }
+            self.records[0] = TargetRecord {
+                given_at: t,
+                reached_at: None,
+                min_distance: f64::INFINITY,
+            };
+            self.osc.update(&self.q, &self.v, &self.input);
+        }
+        let x = self.lcs_state(obs);
+        let tray = Vector3::new(x[7], x[8], x[9]);
+        self.last_tray = tray;
+        self.last_tray_quat = [x[3], x[4], x[5], x[6]];
+        self.last_t = t;
+        self.update_target(t, &tray);
+        // The MPC on the simulated clock.
+        if let Some((ready, _)) = &self.pending {
+            if t + 1e-9 >= *ready {
+                self.active = self.pending.take().map(|(_, p)| p);
+                self.plans_used += 1;
+            }
+        }
+        if self.ee_override.is_none() && self.pending.is_none() && t + 1e-9 >= self.next_solve_at {
+            self.start_solve(t, x.clone());
+        }
+        // References from the plan (or the fixed trajectory of `track`).
+        let weight = Vector3::new(0.0, 0.0, self.ee_mass * self.gravity);
+        let (y_ee, ydot_ee, u_lcs) = match (&self.ee_override, &self.active) {
+            (Some(f), _) => {
+                let (y, yd, lam) = (f.0)(t);
+                (y, yd, Some(lam + weight))
+            }
+            (None, Some(p)) => {
+                let (y, yd) = p.ee(t);
+                (y, yd, Some(p.force(t)))
+            }
+            (None, None) => (self.hold_ee, Vector3::zeros(), None),
+        };
+        if let Some(Some(r)) = self.input.references.get_mut(self.k_ee) {
+            r.y.copy_from_slice(y_ee.as_slice());
+            r.ydot.copy_from_slice(ydot_ee.as_slice());
+        }
+        let e = (y_ee - x.fixed_rows::<3>(0)).norm();
+        self.ee_err_sq += e * e;
+        self.ee_err_max = self.ee_err_max.max(e);
+        self.ticks += 1;
+        self.osc.evaluate(&self.q, &self.v, &self.input);
+        self.osc.build(&self.v, &self.input);
+        // λ_ee = u_lcs − m_ee g e_z: the force the plate exerts on the tray.
+        let lambda_ee = u_lcs.map(|u| u - weight);
+        let solved = if self.cfg.force_objective {
+            self.solve_with_force(lambda_ee.unwrap_or_else(Vector3::zeros))
+        } else {
+            super::osc::solve_to_plant(
+                &mut self.osc,
+                &mut self.qp,
+                &self.input,
+                &self.to_plant,
+                &mut self.u,
+            )
+        };
+        if !solved {
+            self.osc_failures += 1;
+        }
+    }
+
+    /// The OSC's QP with the force variables of (5.13) appended; writes the plant torques.
+    fn solve_with_force(&mut self, lambda_ee: Vector3<f64>) -> bool {
+        let src = &self.osc.qp;
+        let (n, me, mi) = (src.p.nrows(), src.a_eq.nrows(), src.a_in.nrows());
+        let nv = self.osc.model.nv;
+        self.aug.resize(n + 3, me, mi);
+        let a = &mut self.aug;
+        a.p.view_mut((0, 0), (n, n)).copy_from(&src.p);
+        a.q.rows_mut(0, n).copy_from(&src.q);
+        a.a_eq.view_mut((0, 0), (me, n)).copy_from(&src.a_eq);
+        a.b_eq.copy_from(&src.b_eq);
+        a.a_in.view_mut((0, 0), (mi, n)).copy_from(&src.a_in);
+        a.l_in.copy_from(&src.l_in);
+        a.u_in.copy_from(&src.u_in);
+        let w = self.cfg.w_force;
+        let j = &self.osc.evaluations()[self.k_ee].j;
+        for c in 0..3 {
+            a.p[(n + c, n + c)] = w;
+            a.q[n + c] = -w * lambda_ee[c];
+            // Dynamics rows: M v̇ − B u + J_eeᵀ λ = −C − D v.
+            for r in 0..nv {
+                a.a_eq[(r, n + c)] = j[(c, r)];
+            }
+        }
+        match self.qp.solve(&self.aug) {
+            Ok(x) => {
+                let xs = x.rows(0, n).into_owned();
+                let lam = Vector3::new(x[n], x[n + 1], x[n + 2]);
+                self.force_err_sq += (lam - lambda_ee).norm_squared();
+                self.osc.read_solution(&xs, &self.input);
+                let tq = self.osc.torques();
+                for (k, idx) in self.to_plant.iter().enumerate() {
+                    self.u[k] = idx.map_or(0.0, |i| tq[i]);
+                }
+                true
+            }
+            Err(_) => false,
+        }
+    }
+
+    /// Tracks `trajectory` with the OSC instead of the MPC's plan (the MPC does not run).
+    pub fn track(&mut self, trajectory: EeTrajectory) {
+        self.ee_override = Some(Override(trajectory));
+    }
+
+    /// The end-effector reference and the plate-centre position of the last tick (m).
+    pub fn ee_reference_and_position(&self) -> Option<(Vector3<f64>, Vector3<f64>)> {
+        let r = self.input.references.get(self.k_ee)?.as_ref()?;
+        let p = self.ee_point.position(self.osc.data());
+        Some((Vector3::new(r.y[0], r.y[1], r.y[2]), p))
+    }
+
+    /// The plate's orientation error (rad) at the last tick.
+    pub fn orientation_error(&self) -> Option<f64> {
+        let k = self.k_rot?;
+        Some(self.osc.evaluations()[k].err.norm())
+    }
+
+    /// Targets reached so far.
+    pub fn targets_reached(&self) -> usize {
+        self.records
+            .iter()
+            .filter(|r| r.reached_at.is_some())
+            .count()
+    }
+
+    /// Index of the current target.
+    pub fn current_target(&self) -> usize {
+        self.current
+    }
+}
+
+impl Controller for TrayController {
+    fn tick(&mut self, obs: &Observation) -> &[f64] {
+        let start = Instant::now();
+        self.tick_inner(obs);
+        self.tick_times.push(start.elapsed().as_secs_f64());
+        &self.u
+    }
+
+    fn diagnostics(&self) -> Option<super::controller::TickDiagnostics<'_>> {
+        Some(super::controller::TickDiagnostics {
+            fsm_state: self.current as i32,
+            osc: self.osc.diagnostics(),
+        })
+    }
+
+    fn report(&self) -> Option<serde_json::Value> {
+        let last = &self.targets[self.current];
+        let pos_err = (self.last_tray - last.tray).norm();
+        let qd = &last.x_des;
+        let q = &self.last_tray_quat;
+        let dot = (q[0] * qd[3] + q[1] * qd[4] + q[2] * qd[5] + q[3] * qd[6]).abs();
+        let angle = 2.0 * dot.clamp(-1.0, 1.0).acos();
+        let reached = self.targets_reached();
+        let n = self.ticks.max(1) as f64;
+        let sim_time = self.last_t.max(1e-9);
+        let mut wall: Vec<f64> = self.solve_wall.clone();
+        wall.sort_by(f64::total_cmp);
+        let pick = |p: f64| {
+            wall.get(((wall.len() as f64 - 1.0) * p).round() as usize)
+                .map_or(0.0, |x| x * 1e3)
+        };
+        Some(serde_json::json!({
+            "tray": {
+                "success": reached == self.targets.len(),
+                "targets_total": self.targets.len(),
+                "targets_reached": reached,
+                "current_target": self.current,
+                "targets": self.records.iter().map(|r| serde_json::json!({
+                    "given_at": r.given_at,
+                    "reached_at": r.reached_at,
+                    "min_distance": if r.min_distance.is_finite() { Some(r.min_distance) } else { None },
+                })).collect::<Vec<_>>(),
+                "final_tray_position": [self.last_tray.x, self.last_tray.y, self.last_tray.z],
+                "final_position_error": pos_err,
+                "final_orientation_error_deg": angle.to_degrees(),
+            },
+            "mpc": {
+                "projection": self.cfg.projection,
+                "solves": self.solve_wall.len(),
+                "plans_used": self.plans_used,
+                "plan_rate_hz": self.plans_used as f64 / sim_time,
+                "latency_model": if self.cfg.measured_latency { "measured".to_string() } else { format!("fixed {} s", self.cfg.solve_latency) },
+                "filtered_solve_time": self.tau_bar,
+                "solve_wall_ms": { "p50": pick(0.5), "p99": pick(0.99), "max": pick(1.0) },
+                "errors": self.mpc_errors,
+                "first_error": self.first_error,
+                "fallback_plans": self.mpc_fallbacks,
+                "ee_predictions": self.predictions,
+                "ee_predictions_saturated": self.prediction_saturated,
+            },
+            "osc_tick": time_stats(&self.tick_times),
+            "qp_failures": self.osc_failures,
+            "qp_fallbacks_to_clarabel": self.qp.fallbacks,
+            "ee_tracking_error_m": { "rms": (self.ee_err_sq / n).sqrt(), "max": self.ee_err_max },
+            "force_objective": self.cfg.force_objective,
+            "force_error_rms_n": (self.force_err_sq / n).sqrt(),
+        }))
+    }
+}

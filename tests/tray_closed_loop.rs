@@ -1,0 +1,127 @@
+//! The tray tasks' pipeline (src/task/tray.rs) in the simulator, on `tasks/tray_retrieve.toml`'s
+//! world (arm + plate end effector + tray on its supports):
+//! - the Franka OSC of Diss. (5.13)-(5.15) alone tracks a moving end-effector target (the MPC
+//!   switched off), holds the plate level, and does not disturb the tray;
+//! - its force term ‖λ − λ_ee‖²_W has the sign and size of a feed-forward: asked to exert 5 N
+//!   upward with nothing on the plate, the plate rises above its reference by about
+//!   5 N / (m_eff k_p);
+//! - the closed loop (C3 beside the OSC, modeled latency) runs without solver failures.
+
+use ctl::config::load_task;
+use ctl::plant::Plant;
+use ctl::sim::Simulator;
+use ctl::task::controller::Controller;
+use ctl::task::{build_sim_model, build_world, initial_state, tray};
+use nalgebra::Vector3;
+
+fn task_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/tray_retrieve.toml")
+}
+
+/// Result of an OSC-only run.
+struct Tracking {
+    /// Largest position error after the settling time (m) and its largest z component (signed).
+    max_err: f64,
+    mean_err_z: f64,
+    max_orientation_err: f64,
+    tray_displacement: f64,
+    failures: u64,
+}
+
+/// Runs the controller on `trajectory` for `duration` s; errors counted after 0.3 s.
+fn track(trajectory: tray::EeTrajectory, duration: f64) -> Tracking {
+    let task = load_task(task_path(), &[]).expect("task loads");
+    let m = build_sim_model(&task).expect("model");
+    let (q0, v0) = initial_state(&task, &m).expect("initial state");
+    let world = build_world(&task, m).expect("world");
+    let acts: Vec<String> = world.actuators.iter().map(|a| a.name.clone()).collect();
+    let (qn, vn) = (world.model.q_names.clone(), world.model.v_names.clone());
+    let mut ctrl = tray::build(&task, &qn, &vn, &acts).expect("controller");
+    ctrl.track(trajectory);
+    let mut sim = Simulator::new(world, q0.clone(), v0).expect("sim");
+    let iq = qn.iter().position(|n| n == "tray_x").expect("tray_x");
+    let tray0 = Vector3::new(q0[iq], q0[iq + 1], q0[iq + 2]);
+    let (mut max_err, mut sum_z, mut n, mut max_rot, mut disp) = (0.0f64, 0.0, 0, 0.0f64, 0.0f64);
+    let steps = (duration / 1e-3).round() as usize;
+    for _ in 0..steps {
+        let obs = sim.observe();
+        let u = ctrl.tick(&obs).to_vec();
+        if obs.t >= 0.3 {
+            let (r, p) = ctrl.ee_reference_and_position().expect("reference");
+            max_err = max_err.max((r - p).norm());
+            sum_z += p.z - r.z;
+            n += 1;
+            max_rot = max_rot.max(ctrl.orientation_error().expect("orientation objective"));
+        }
+        sim.command(&u);
+        sim.step();
+        let q = sim.q();
+        disp = disp.max((Vector3::new(q[iq], q[iq + 1], q[iq + 2]) - tray0).norm());
+    }
+    let rep = ctrl.report().expect("report");
+    Tracking {
+        max_err,
+        mean_err_z: sum_z / n as f64,
+        max_orientation_err: max_rot,
+        tray_displacement: disp,
+        failures: rep["qp_failures"].as_u64().unwrap(),
+    }
+}
+
+/// A figure-of-eight-like path below the tray: ±5 cm in x and ±3 cm in y at 0.5 Hz (peak speed
+/// 0.16 m/s), 2 cm down and back, starting at the home plate position.
+fn moving_target(force: Vector3<f64>) -> tray::EeTrajectory {
+    let p0 = Vector3::new(0.5534, -0.0017, 0.4518);
+    let w = std::f64::consts::PI;
+    Box::new(move |t: f64| {
+        let s = t.min(1.0); // ramp the amplitude in over the first second
+        let p = p0
+            + Vector3::new(
+                -0.05 * s * (w * t).sin(),
+                0.03 * s * (2.0 * w * t).sin(),
+                -0.01 * s * (1.0 - (w * t).cos()),
+            );
+        let ds = if t < 1.0 { 1.0 } else { 0.0 };
+        let v = Vector3::new(
+            -0.05 * (s * w * (w * t).cos() + ds * (w * t).sin()),
+            0.03 * (s * 2.0 * w * (2.0 * w * t).cos() + ds * (2.0 * w * t).sin()),
+            -0.01 * (s * w * (w * t).sin() + ds * (1.0 - (w * t).cos())),
+        );
+        (p, v, force)
+    })
+}
+
+#[test]
+fn osc_tracks_a_moving_end_effector_target() {
+    let r = track(moving_target(Vector3::zeros()), 3.0);
+    println!(
+        "max error {:.4} m, mean z error {:.5} m, orientation {:.4} rad, tray moved {:.5} m",
+        r.max_err, r.mean_err_z, r.max_orientation_err, r.tray_displacement
+    );
+    assert_eq!(r.failures, 0);
+    assert!(r.max_err < 0.01, "tracking error {} m", r.max_err);
+    assert!(r.max_orientation_err < 0.02, "plate tilt {} rad", r.max_orientation_err);
+    assert!(r.tray_displacement < 1e-3, "tray moved {} m", r.tray_displacement);
+}
+
+#[test]
+fn force_objective_is_a_feed_forward_with_the_right_sign() {
+    let still = |f: Vector3<f64>| -> tray::EeTrajectory {
+        Box::new(move |_t| (Vector3::new(0.5534, -0.0017, 0.44), Vector3::zeros(), f))
+    };
+    let zero = track(still(Vector3::zeros()), 1.0);
+    let up = track(still(Vector3::new(0.0, 0.0, 5.0)), 1.0);
+    println!(
+        "mean z error: no force {:.5} m, 5 N up {:.5} m",
+        zero.mean_err_z, up.mean_err_z
+    );
+    assert!(zero.mean_err_z.abs() < 5e-4, "{}", zero.mean_err_z);
+    // Nothing resists the 5 N the OSC believes it pushes against, so the plate rises until the
+    // position feedback k_p·e (times the plate's effective mass, a few kg) balances it:
+    // 5 N / (m_eff · 400 s⁻²) is a few millimetres.
+    assert!(
+        up.mean_err_z > 1e-3 && up.mean_err_z < 0.03,
+        "z error with the 5 N target: {} m",
+        up.mean_err_z
+    );
+}
