@@ -125,3 +125,62 @@ fn force_objective_is_a_feed_forward_with_the_right_sign() {
         up.mean_err_z
     );
 }
+
+/// `tasks/tray_retrieve.toml` for `duration` s with `overrides`, no files written.
+fn run_task(overrides: &[(&str, &str)], duration: f64) -> ctl::task::run::Summary {
+    let ov: Vec<(String, String)> = overrides
+        .iter()
+        .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
+        .collect();
+    let task = load_task(task_path(), &ov).expect("task loads");
+    let opts = ctl::task::run::RunOptions {
+        duration: Some(duration),
+        dry: true,
+        ..Default::default()
+    };
+    let (s, _) = ctl::task::run::simulate(&task, &opts, &mut ()).expect("runs");
+    assert_eq!(s.ending, ctl::task::run::Ending::Completed, "{s:#?}");
+    assert_eq!(s.nonconverged_steps, 0);
+    s
+}
+
+#[test]
+fn closed_loop_replans_on_the_simulated_clock_without_failures() {
+    let s = run_task(&[], 1.0);
+    let c = s.controller.as_ref().expect("controller report");
+    println!("{}", serde_json::to_string_pretty(c).unwrap());
+    assert_eq!(c["qp_failures"], 0);
+    assert_eq!(c["mpc"]["errors"], 0);
+    // One solve per 25 ms of modeled latency, back to back: 40 in 1 s (the one started at
+    // 0.975 s is still pending at the end), independent of the host's speed.
+    let solves = c["mpc"]["solves"].as_u64().unwrap();
+    let used = c["mpc"]["plans_used"].as_u64().unwrap();
+    assert_eq!(solves, 40, "solves");
+    assert_eq!(used, 39, "plans used");
+    assert!((c["mpc"]["filtered_solve_time"].as_f64().unwrap() - 0.025).abs() < 1e-12);
+    // The OSC follows the plan's q_ee(t) within a centimetre (RMS).
+    assert!(c["ee_tracking_error_m"]["rms"].as_f64().unwrap() < 0.01);
+    // The tray stays on its supports / the plate: not dropped, not flipped.
+    let tray = &s.objects[0];
+    assert!(tray.max_tilt_deg < 15.0, "tilt {}", tray.max_tilt_deg);
+    assert!(
+        tray.final_position[2] > 0.48 && tray.final_position[2] < 0.53,
+        "{:?}",
+        tray.final_position
+    );
+}
+
+#[test]
+fn a_plan_is_not_used_before_its_solve_has_finished() {
+    // With a modeled latency of 0.2 s, the first plan exists only from t = 0.2 s: until then
+    // the OSC holds the initial plate position and no second solve has started.
+    let s = run_task(&[("controller.osc.tray.solve_latency", "0.2")], 0.15);
+    let c = s.controller.as_ref().expect("controller report");
+    assert_eq!(c["mpc"]["solves"], 1);
+    assert_eq!(c["mpc"]["plans_used"], 0);
+    assert!(c["ee_tracking_error_m"]["max"].as_f64().unwrap() < 1e-3);
+    let s = run_task(&[("controller.osc.tray.solve_latency", "0.2")], 0.25);
+    let c = s.controller.as_ref().expect("controller report");
+    assert_eq!(c["mpc"]["solves"], 2);
+    assert_eq!(c["mpc"]["plans_used"], 1);
+}

@@ -284,7 +284,28 @@ pub fn build(
     let first = targets
         .first()
         .ok_or_else(|| setup("controller.osc.tray.targets is empty".into()))?;
-    let mpc = super::c3::tray_mpc(c3g, projection, first.x_des.clone())?;
+    // The warm starts are shifted by the knots that elapse between solves (c3.md 2.6): one solve
+    // per `solve_latency` (25 ms) against 75 ms knots is round(1/3) = 0 knots, not the solver's
+    // default 1.
+    let model = super::c3::tray_model(c3g)?;
+    let costs = super::c3::tray_costs(c3g, projection, model.num_lambda(), first.x_des.clone());
+    let mut options = super::c3::tray_options(c3g, projection);
+    let period = if tcfg.measured_latency {
+        0.0
+    } else {
+        tcfg.solve_latency
+    };
+    options.warm_start_shift = (period / c3g.dt).round() as usize;
+    let mpc = TrayMpc::new(
+        model,
+        c3g.n as usize,
+        c3g.dt,
+        costs,
+        options,
+        first.x_des.clone(),
+        c3g.orientation_gain,
+    )
+    .map_err(|e| setup(format!("tray C3: {e}")))?;
     let model = mpc.model();
     let (ee_mass, gravity, n_lambda) = (model.ee_mass, model.gravity, model.num_lambda());
     let (nq, nv, nobj) = (m.nq, m.nv, objectives.len());
