@@ -54,8 +54,9 @@ pub use sweep::{
 pub use task::{
     CommandKnotConfig, ContactLawKind, ControllerConfig, ControllerKind, InitialNoise,
     InitialState, JointPdConfig, LoadedTask, ObjectShape, OscControllerConfig, OscStateConfig,
-    Perturbation, RunControllerConfig, TrayControllerConfig, TrayTargetConfig, SimSettings, SuccessConfig, TaskConfig, WorldBox,
-    WorldConfig, WorldObject, DEFAULT_HUNT_CROSSLEY_DISSIPATION,
+    Perturbation, RunControllerConfig, SimSettings, SuccessConfig, TaskConfig,
+    TrayControllerConfig, TrayTargetConfig, WorldBox, WorldConfig, WorldObject,
+    DEFAULT_HUNT_CROSSLEY_DISSIPATION,
 };
 pub use validate::{validate_path, validate_paths, FileReport, Report};
 pub use values::{Diag, PerJoint};

@@ -238,7 +238,7 @@ pub fn build(
         })?;
     let ee_point = match &objectives[k_ee].kind {
         ObjectiveKind::Translational { point, relative_to } if relative_to.is_empty() => {
-            point.clone()
+            *point
         }
         _ => {
             return Err(setup(format!(
@@ -258,10 +258,11 @@ pub fn build(
     let map = CoordinateMap::new(q_names, v_names, &m)?;
     let obj = &tcfg.object;
     let find = |names: &[String], n: String| {
-        names
-            .iter()
-            .position(|x| *x == n)
-            .ok_or_else(|| setup(format!("controller.osc.tray.object: the plant has no `{n}`")))
+        names.iter().position(|x| *x == n).ok_or_else(|| {
+            setup(format!(
+                "controller.osc.tray.object: the plant has no `{n}`"
+            ))
+        })
     };
     let tray_q = find(q_names, format!("{obj}_qw"))?;
     let tray_v = find(v_names, format!("{obj}_wx"))?;
@@ -405,7 +406,14 @@ impl TrayController {
         let a = self.cfg.prediction_max_accel;
         let (dp, dv) = (a * self.plan_dt * self.plan_dt, a * self.plan_dt);
         let mut saturated = false;
-        for (i, lim) in [(0, dp), (1, dp), (2, dp), (NQ, dv), (NQ + 1, dv), (NQ + 2, dv)] {
+        for (i, lim) in [
+            (0, dp),
+            (1, dp),
+            (2, dp),
+            (NQ, dv),
+            (NQ + 1, dv),
+            (NQ + 2, dv),
+        ] {
             let c = xp[i].clamp(x[i] - lim, x[i] + lim);
             saturated |= c != xp[i];
             x[i] = c;
@@ -445,7 +453,10 @@ impl TrayController {
                 let plan = TimedPlan {
                     t0: t + self.tau_bar,
                     dt: self.plan_dt,
-                    x: z[..knots].iter().map(|z| z.rows(0, NX).into_owned()).collect(),
+                    x: z[..knots]
+                        .iter()
+                        .map(|z| z.rows(0, NX).into_owned())
+                        .collect(),
                     u: z[..knots]
                         .iter()
                         .map(|z| Vector3::new(z[NX + nl], z[NX + nl + 1], z[NX + nl + 2]))
@@ -483,7 +494,9 @@ impl TrayController {
                     min_distance: f64::INFINITY,
                 };
                 // set_target only fails on a wrong length, which build rules out.
-                let _ = self.mpc.set_target(self.targets[self.current].x_des.clone());
+                let _ = self
+                    .mpc
+                    .set_target(self.targets[self.current].x_des.clone());
             }
         } else {
             self.within_since = None;
