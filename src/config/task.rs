@@ -456,6 +456,10 @@ pub struct TrayControllerConfig {
     /// 5.6.1: 5 cm).
     #[serde(default = "default_reach_radius")]
     pub reach_radius: f64,
+    /// If set, reaching a target also needs the tray's orientation within this angle of the
+    /// target's (deg, > 0; the rotation task of Diss. 5.7.6).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reach_angle_deg: Option<f64>,
     /// Projection of C3: `"c3plus"` (default), `"qp"` or `"miqp"`.
     #[serde(default = "default_projection")]
     pub projection: String,
@@ -1152,6 +1156,9 @@ fn check_tray(tray: Option<&TrayControllerConfig>, p: &KeyPath, c: &mut Checker)
         c.non_negative(gp.join("idle"), g.idle);
     }
     c.positive(tp.join("reach_radius"), t.reach_radius);
+    if let Some(a) = t.reach_angle_deg {
+        c.positive(tp.join("reach_angle_deg"), a);
+    }
     if !["c3plus", "qp", "miqp"].contains(&t.projection.as_str()) {
         c.value(
             tp.join("projection"),

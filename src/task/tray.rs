@@ -197,6 +197,13 @@ impl std::fmt::Debug for Override {
     }
 }
 
+/// Rotation angle (deg) between the quaternion `q` and the tray quaternion of the LCS state
+/// `x_des` (entries 3..7), either hemisphere.
+fn quat_angle_deg(q: &[f64; 4], x_des: &DVector<f64>) -> f64 {
+    let dot = (q[0] * x_des[3] + q[1] * x_des[4] + q[2] * x_des[5] + q[3] * x_des[6]).abs();
+    (2.0 * dot.clamp(-1.0, 1.0).acos()).to_degrees()
+}
+
 fn parse_projection(name: &str) -> Result<Projection, TaskError> {
     match name {
         "c3plus" => Ok(Projection::C3Plus),
@@ -474,13 +481,15 @@ impl TrayController {
         }
     }
 
-    /// Target bookkeeping at time `t` with the tray at `p`.
-    fn update_target(&mut self, t: f64, p: &Vector3<f64>) {
+    /// Target bookkeeping at time `t` with the tray at `p`, orientation `quat` ([w, x, y, z]).
+    fn update_target(&mut self, t: f64, p: &Vector3<f64>, quat: &[f64; 4]) {
         let tg = &self.targets[self.current];
         let dist = (p - tg.tray).norm();
+        let angle = quat_angle_deg(quat, &tg.x_des);
         let rec = &mut self.records[self.current];
         rec.min_distance = rec.min_distance.min(dist);
-        if dist <= self.cfg.reach_radius {
+        let turned = self.cfg.reach_angle_deg.is_none_or(|a| angle <= a);
+        if dist <= self.cfg.reach_radius && turned {
             if rec.reached_at.is_none() {
                 rec.reached_at = Some(t);
             }
@@ -552,7 +561,8 @@ impl TrayController {
         self.last_tray = tray;
         self.last_tray_quat = [x[3], x[4], x[5], x[6]];
         self.last_t = t;
-        self.update_target(t, &tray);
+        let quat = self.last_tray_quat;
+        self.update_target(t, &tray, &quat);
         // The MPC on the simulated clock.
         if let Some((ready, _)) = &self.pending {
             if t + 1e-9 >= *ready {
@@ -694,10 +704,7 @@ impl Controller for TrayController {
     fn report(&self) -> Option<serde_json::Value> {
         let last = &self.targets[self.current];
         let pos_err = (self.last_tray - last.tray).norm();
-        let qd = &last.x_des;
-        let q = &self.last_tray_quat;
-        let dot = (q[0] * qd[3] + q[1] * qd[4] + q[2] * qd[5] + q[3] * qd[6]).abs();
-        let angle = 2.0 * dot.clamp(-1.0, 1.0).acos();
+        let angle = quat_angle_deg(&self.last_tray_quat, &last.x_des);
         let reached = self.targets_reached();
         let n = self.ticks.max(1) as f64;
         let sim_time = self.last_t.max(1e-9);
@@ -720,7 +727,7 @@ impl Controller for TrayController {
                 })).collect::<Vec<_>>(),
                 "final_tray_position": [self.last_tray.x, self.last_tray.y, self.last_tray.z],
                 "final_position_error": pos_err,
-                "final_orientation_error_deg": angle.to_degrees(),
+                "final_orientation_error_deg": angle,
             },
             "mpc": {
                 "projection": self.cfg.projection,
