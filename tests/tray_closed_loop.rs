@@ -100,8 +100,16 @@ fn osc_tracks_a_moving_end_effector_target() {
     );
     assert_eq!(r.failures, 0);
     assert!(r.max_err < 0.01, "tracking error {} m", r.max_err);
-    assert!(r.max_orientation_err < 0.02, "plate tilt {} rad", r.max_orientation_err);
-    assert!(r.tray_displacement < 1e-3, "tray moved {} m", r.tray_displacement);
+    assert!(
+        r.max_orientation_err < 0.02,
+        "plate tilt {} rad",
+        r.max_orientation_err
+    );
+    assert!(
+        r.tray_displacement < 1e-3,
+        "tray moved {} m",
+        r.tray_displacement
+    );
 }
 
 #[test]

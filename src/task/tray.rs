@@ -244,9 +244,7 @@ pub fn build(
             setup("the tray OSC needs a translational (end-effector) objective".into())
         })?;
     let ee_point = match &objectives[k_ee].kind {
-        ObjectiveKind::Translational { point, relative_to } if relative_to.is_empty() => {
-            *point
-        }
+        ObjectiveKind::Translational { point, relative_to } if relative_to.is_empty() => *point,
         _ => {
             return Err(setup(format!(
                 "objective `{}`: the end-effector objective must be in the world",
