@@ -113,6 +113,8 @@ pub struct Osc {
     diag: OscDiagnostics,
     /// Active contact indices of the last [`Osc::build`] (buffer).
     active: Vec<usize>,
+    /// Commanded output acceleration per objective (buffers of [`Osc::build`]).
+    cmds: Vec<DVector<f64>>,
 }
 
 impl Osc {
@@ -149,6 +151,7 @@ impl Osc {
             contacts.len(),
             holonomic.len(),
         );
+        let cmds = objectives.iter().map(|o| DVector::zeros(o.dim())).collect();
         Self {
             diag,
             u: DVector::zeros(actuators.len()),
@@ -166,6 +169,7 @@ impl Osc {
             jc,
             jh: DMatrix::zeros(1, nv),
             active: Vec::with_capacity(planar.len()),
+            cmds,
             planar,
             model,
         }
@@ -256,6 +260,10 @@ impl Osc {
         let m_in = n_fric + nu;
         self.qp.resize(n, m_eq, m_in);
         let (iu, il, ih, ie) = (nv, nv + nu, nv + nu + nl, nv + nu + nl + nh);
+        if self.cmds.len() != self.objectives.len() {
+            // `objectives` is public: keep one buffer per objective.
+            self.cmds.resize(self.objectives.len(), DVector::zeros(0));
+        }
         let qp = &mut self.qp;
 
         // Cost: tracking objectives (3.18).
@@ -269,7 +277,8 @@ impl Osc {
             let yaw = o.yaw_frame.map(|b| objective::yaw_rotation(&self.data, b));
             let vel_err = input.vel_err.get(k).and_then(|x| x.as_ref());
             let kd_scale = input.kd_scale.get(k).copied().unwrap_or(1.0);
-            let cmd = o.command(ev, r, vel_err, kd_scale, yaw.as_ref());
+            let cmd = &mut self.cmds[k];
+            o.command_into(ev, r, vel_err, kd_scale, yaw.as_ref(), cmd);
             let ws = input.weight_scale.get(k).copied().unwrap_or(1.0);
             dg.active = true;
             dg.y.copy_from_slice(ev.y.as_slice());

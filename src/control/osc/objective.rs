@@ -263,32 +263,47 @@ impl Objective {
         kd_scale: f64,
         yaw: Option<&Matrix3<f64>>,
     ) -> DVector<f64> {
+        let mut out = DVector::zeros(ev.dim);
+        self.command_into(ev, reference, vel_err, kd_scale, yaw, &mut out);
+        out
+    }
+
+    /// [`Self::command`] into `out` (resized to the output dimension if needed; no allocation
+    /// once it has the right size).
+    pub fn command_into(
+        &self,
+        ev: &Evaluated,
+        reference: &Reference,
+        vel_err: Option<&DVector<f64>>,
+        kd_scale: f64,
+        yaw: Option<&Matrix3<f64>>,
+        out: &mut DVector<f64>,
+    ) {
         let dim = ev.dim;
-        let mut e = ev.err.clone();
-        let mut ed = match vel_err {
-            Some(v) => v.clone(),
-            None => &reference.ydot - &ev.ydot,
+        if out.len() != dim {
+            *out = DVector::zeros(dim);
+        }
+        let ed = |k: usize| match vel_err {
+            Some(v) => v[k],
+            None => reference.ydot[k] - ev.ydot[k],
         };
         if let (Some(r), 3) = (yaw, dim) {
             // Errors in yaw-frame coordinates, gains there, command back to the world.
-            let e3 = r.transpose() * Vector3::new(e[0], e[1], e[2]);
-            let d3 = r.transpose() * Vector3::new(ed[0], ed[1], ed[2]);
+            let e3 = r.transpose() * Vector3::new(ev.err[0], ev.err[1], ev.err[2]);
+            let d3 = r.transpose() * Vector3::new(ed(0), ed(1), ed(2));
             let mut cmd = Vector3::zeros();
             for k in 0..3 {
                 cmd[k] = self.kp[k] * e3[k] + kd_scale * self.kd[k] * d3[k];
             }
             let cmd = r * cmd;
-            let mut out = reference.yddot.clone();
             for k in 0..3 {
-                out[k] += cmd[k];
+                out[k] = reference.yddot[k] + cmd[k];
             }
-            return out;
+            return;
         }
         for k in 0..dim {
-            e[k] *= self.kp[k];
-            ed[k] *= kd_scale * self.kd[k];
+            out[k] = reference.yddot[k] + self.kp[k] * ev.err[k] + kd_scale * self.kd[k] * ed(k);
         }
-        &reference.yddot + e + ed
     }
 }
 
