@@ -3,8 +3,7 @@
 //! exists) and `summary.json`, so the folder reproduces the run.
 
 use super::controller::TickDiagnostics;
-use super::endpoint::fill_osc_output;
-use super::logging::RunLogger;
+use super::logging::{fill_osc_record, RunLogger};
 use super::run::{self, Observer, RunOptions, Summary};
 use super::TaskError;
 use crate::config::LoadedTask;
@@ -95,8 +94,7 @@ impl Observer for Logged<'_> {
             // The first tick comes before the first step opens the log: keep it.
             None => {
                 let mut msg = OscOutput::default();
-                fill_osc_output(&mut msg, (t * 1e6).round() as i64, diag);
-                msg.qp_output.solve_time = 0.0; // as RunLogger::on_tick
+                fill_osc_record(&mut msg, t, diag);
                 self.pending = Some((t, msg));
             }
         }

@@ -24,14 +24,13 @@
 //!   state; OSC tick times.
 
 use super::controller::Controller;
-use super::osc::{distribute_velocity_errors, solve_to_plant, stack_active_objectives, time_stats};
+use super::osc::{solve_to_plant, time_stats, ImpactProjection};
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::LoadedTask;
 use crate::config::RobotConfig;
 use crate::control::fsm::{Fsm, FsmSpec};
 use crate::control::osc::impact_invariant::{
-    Activation, Blend, Capacity, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings,
-    ImpactTiming,
+    Activation, Blend, Capacity, ImpactInvariant, ImpactMode, ImpactSettings, ImpactTiming,
 };
 use crate::control::osc::objective::{Evaluated, Objective, Reference};
 use crate::control::osc::qp::OscQpSolver;
@@ -75,12 +74,8 @@ pub struct JumpController {
     input: TickInput,
     impact: ImpactInvariant,
     landing: f64,
-    /// Stacked J_y, ẏ̃ of the active objectives; J_λ (toes + rods), J_h (rods).
-    jy: DMatrix<f64>,
-    ydot_err: DVector<f64>,
-    jl: DMatrix<f64>,
-    jh: DMatrix<f64>,
-    j3: DMatrix<f64>,
+    /// The projection's buffers (J_λ: the 4 toe points + rods, J_h: the rods).
+    projection: ImpactProjection,
     to_plant: Vec<Option<usize>>,
     u: Vec<f64>,
     mode: ImpactMode,
@@ -264,11 +259,7 @@ pub fn build(
         },
         impact: impact_ii,
         landing,
-        jy: DMatrix::zeros(ny, nv),
-        ydot_err: DVector::zeros(ny),
-        jl: DMatrix::zeros(nl, nv),
-        jh: DMatrix::zeros(nh, nv),
-        j3: DMatrix::zeros(3, nv),
+        projection: ImpactProjection::new(nv, ny, nc, nh),
         to_plant,
         u: vec![0.0; actuators.len()],
         mode,
@@ -392,43 +383,13 @@ impl JumpController {
             t_impact: self.fsm.nearest_impact(t),
             distance: None,
         };
-        let ny = stack_active_objectives(&self.osc, &self.input, &mut self.jy, &mut self.ydot_err);
-        let needs = self.impact.needs_projection(&timing);
-        if needs {
-            let data = self.osc.data();
-            for (i, c) in self.osc.contacts.iter().enumerate() {
-                c.jacobian(&self.osc.model, data, &mut self.j3, 0);
-                for r in 0..3 {
-                    self.jl.row_mut(3 * i + r).copy_from(&self.j3.row(r));
-                }
-            }
-            let nc3 = 3 * self.osc.contacts.len();
-            for (k, h) in self.osc.holonomic.iter().enumerate() {
-                h.jacobian(
-                    &self.osc.model,
-                    data,
-                    &mut self.j3,
-                    0,
-                    &mut self.ref_scratch,
-                );
-                self.jl.row_mut(nc3 + k).copy_from(&self.j3.row(0));
-                self.jh.row_mut(k).copy_from(&self.j3.row(0));
-            }
-        }
-        let input = ImpactInput {
-            mass: self.osc.data().mass.as_view(),
-            j_y: self.jy.rows(0, ny),
-            j_lambda: self.jl.as_view(),
-            j_h: self.jh.as_view(),
-            v: self.v.as_view(),
-            ydot_err: self.ydot_err.rows(0, ny),
-        };
-        let ok = self.impact.update(&timing, &input).is_ok();
-        distribute_velocity_errors(
+        self.projection.apply(
             &self.osc,
+            &mut self.impact,
+            &timing,
+            &self.osc.contacts,
+            &self.v,
             &mut self.input,
-            ok.then(|| self.impact.ydot_error()),
-            &self.ydot_err,
         );
 
         self.osc.build(&self.v, &self.input);

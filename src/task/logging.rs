@@ -270,11 +270,16 @@ impl Observer for RunLogger {
 
     fn on_tick(&mut self, t: f64, diag: &TickDiagnostics<'_>) {
         let mut msg = std::mem::take(&mut self.osc_msg);
-        fill_osc_output(&mut msg, (t * 1e6).round() as i64, diag);
-        // Wall-clock time is left out so that a task and seed give a bit-identical log (the
-        // summary has the tick-time statistics; the LCM endpoint logs the measured times).
-        msg.qp_output.solve_time = 0.0;
+        fill_osc_record(&mut msg, t, diag);
         self.write_osc(t, &msg);
         self.osc_msg = msg;
     }
+}
+
+/// The `/osc` message of a tick at simulated time `t`: [`fill_osc_output`] with the wall-clock
+/// solve time left out, so that a task and seed give a bit-identical log (the summary has the
+/// tick-time statistics; the LCM endpoint logs the measured times).
+pub(crate) fn fill_osc_record(msg: &mut OscOutput, t: f64, diag: &TickDiagnostics<'_>) {
+    fill_osc_output(msg, (t * 1e6).round() as i64, diag);
+    msg.qp_output.solve_time = 0.0;
 }

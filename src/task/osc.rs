@@ -6,6 +6,7 @@
 use super::controller::Controller;
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, ObjectiveKind as CfgKind};
+use crate::control::osc::impact_invariant::{ImpactInput, ImpactInvariant, ImpactTiming};
 use crate::control::osc::measured_outputs::MeasuredOutputs;
 use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
@@ -13,7 +14,7 @@ use crate::control::osc::{Osc, OscActuator, OscSettings, OscStatus, TickInput};
 use crate::model::constraints::{BodyPoint, Distance};
 use crate::model::Model;
 use crate::plant::Observation;
-use nalgebra::{DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Vector3};
 
 /// The OSC controller of a task.
 #[derive(Debug)]
@@ -405,7 +406,7 @@ pub(crate) fn solve_to_plant(
 
 /// Stacks the active objectives' Jacobians into the rows of `jy` and their velocity errors
 /// ẏ_des − ẏ into `ydot_err` (the J_y and error of Diss. 4.6); returns the stacked dimension.
-pub(crate) fn stack_active_objectives(
+fn stack_active_objectives(
     osc: &Osc,
     input: &TickInput,
     jy: &mut nalgebra::DMatrix<f64>,
@@ -428,7 +429,7 @@ pub(crate) fn stack_active_objectives(
 /// Hands the velocity errors back per active objective (`input.vel_err`): the projected ones
 /// (`projected`, stacked as [`stack_active_objectives`] stacks them) or, if the projection
 /// failed (`None`), the raw `ydot_err`; inactive objectives get none.
-pub(crate) fn distribute_velocity_errors(
+fn distribute_velocity_errors(
     osc: &Osc,
     input: &mut TickInput,
     projected: Option<nalgebra::DVectorView<'_, f64>>,
@@ -487,5 +488,76 @@ impl RobotOutputs {
     pub(crate) fn apply(&mut self, osc: &mut Osc, obs: &Observation, input: &TickInput) {
         self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
         self.outputs.apply(osc, &self.q, &self.v, input);
+    }
+}
+
+/// The impact-invariant projection as the task controllers use it (Diss. 4.4-4.10): the active
+/// objectives' stacked J_y and velocity error, J_λ of the upcoming impact (3 world rows per
+/// impacting point, then one per loop closure) and J_h (the loop closures, which are active on
+/// both sides of the impact, footnote 5), with their buffers.
+#[derive(Debug)]
+pub(crate) struct ImpactProjection {
+    jy: DMatrix<f64>,
+    ydot_err: DVector<f64>,
+    jl: DMatrix<f64>,
+    jh: DMatrix<f64>,
+    j3: DMatrix<f64>,
+    scratch: DMatrix<f64>,
+}
+
+impl ImpactProjection {
+    /// Buffers for `ny` stacked output rows, up to `points` impacting points and `nh` loop
+    /// closures in a model with `nv` velocities.
+    pub(crate) fn new(nv: usize, ny: usize, points: usize, nh: usize) -> Self {
+        Self {
+            jy: DMatrix::zeros(ny, nv),
+            ydot_err: DVector::zeros(ny),
+            jl: DMatrix::zeros(3 * points + nh, nv),
+            jh: DMatrix::zeros(nh, nv),
+            j3: DMatrix::zeros(3, nv),
+            scratch: DMatrix::zeros(3, nv),
+        }
+    }
+
+    /// Sets `input.vel_err` of every active objective (state of the last [`Osc::update`]): the
+    /// projected velocity error when `impact`'s window is open at `timing`, with `points` the
+    /// impacting contact points, else (or if the projection fails) the raw ẏ_des − ẏ.
+    pub(crate) fn apply(
+        &mut self,
+        osc: &Osc,
+        impact: &mut ImpactInvariant,
+        timing: &ImpactTiming,
+        points: &[BodyPoint],
+        v: &DVector<f64>,
+        input: &mut TickInput,
+    ) {
+        let ny = stack_active_objectives(osc, input, &mut self.jy, &mut self.ydot_err);
+        let nl = 3 * points.len() + osc.holonomic.len();
+        if impact.needs_projection(timing) {
+            let data = osc.data();
+            for (i, c) in points.iter().enumerate() {
+                c.jacobian(&osc.model, data, &mut self.j3, 0);
+                for r in 0..3 {
+                    self.jl.row_mut(3 * i + r).copy_from(&self.j3.row(r));
+                }
+            }
+            for (k, h) in osc.holonomic.iter().enumerate() {
+                h.jacobian(&osc.model, data, &mut self.j3, 0, &mut self.scratch);
+                self.jl
+                    .row_mut(3 * points.len() + k)
+                    .copy_from(&self.j3.row(0));
+                self.jh.row_mut(k).copy_from(&self.j3.row(0));
+            }
+        }
+        let ii = ImpactInput {
+            mass: osc.data().mass.as_view(),
+            j_y: self.jy.rows(0, ny),
+            j_lambda: self.jl.rows(0, nl),
+            j_h: self.jh.as_view(),
+            v: v.as_view(),
+            ydot_err: self.ydot_err.rows(0, ny),
+        };
+        let ok = impact.update(timing, &ii).is_ok();
+        distribute_velocity_errors(osc, input, ok.then(|| impact.ydot_error()), &self.ydot_err);
     }
 }

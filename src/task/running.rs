@@ -43,13 +43,12 @@
 //! 45 deg, so that a fallen robot's flailing does not enter the averages.
 
 use super::controller::Controller;
-use super::osc::{distribute_velocity_errors, solve_to_plant, stack_active_objectives, time_stats};
+use super::osc::{solve_to_plant, time_stats, ImpactProjection};
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, RelativeTo};
 use crate::control::fsm::running::{PelvisMeasure, RunState, RunTiming, RunningFsm};
 use crate::control::osc::impact_invariant::{
-    Activation, Blend, Capacity, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings,
-    ImpactTiming,
+    Activation, Blend, Capacity, ImpactInvariant, ImpactMode, ImpactSettings, ImpactTiming,
 };
 use crate::control::osc::objective::{yaw_rotation, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
@@ -128,12 +127,9 @@ pub struct RunController {
     impact: ImpactInvariant,
     mode: ImpactMode,
     window: f64,
-    jy: DMatrix<f64>,
-    ydot_err: DVector<f64>,
-    jl: DMatrix<f64>,
-    jh: DMatrix<f64>,
+    /// The projection's buffers (J_λ: the landing foot's 2 toe points + rods, J_h: the rods).
+    projection: ImpactProjection,
     j3: DMatrix<f64>,
-    scratch: DMatrix<f64>,
     to_plant: Vec<Option<usize>>,
     u: Vec<f64>,
     dt_tick: f64,
@@ -398,12 +394,8 @@ pub fn build(
         impact,
         mode,
         window,
-        jy: DMatrix::zeros(ny, nv),
-        ydot_err: DVector::zeros(ny),
-        jl: DMatrix::zeros(nl, nv),
-        jh: DMatrix::zeros(nh, nv),
+        projection: ImpactProjection::new(nv, ny, 2, nh),
         j3: DMatrix::zeros(3, nv),
-        scratch: DMatrix::zeros(3, nv),
         to_plant,
         u: vec![0.0; actuators.len()],
         dt_tick: 1.0 / cfg.rate,
@@ -703,35 +695,13 @@ impl RunController {
             t_impact: Some(t_impact),
             distance: None,
         };
-        let ny = stack_active_objectives(&self.osc, &self.input, &mut self.jy, &mut self.ydot_err);
-        if self.impact.needs_projection(&timing) {
-            let data = self.osc.data();
-            for (i, c) in self.toe_points[landing_leg].iter().enumerate() {
-                c.jacobian(&self.osc.model, data, &mut self.j3, 0);
-                for row in 0..3 {
-                    self.jl.row_mut(3 * i + row).copy_from(&self.j3.row(row));
-                }
-            }
-            for (k, h) in self.osc.holonomic.iter().enumerate() {
-                h.jacobian(&self.osc.model, data, &mut self.j3, 0, &mut self.scratch);
-                self.jl.row_mut(6 + k).copy_from(&self.j3.row(0));
-                self.jh.row_mut(k).copy_from(&self.j3.row(0));
-            }
-        }
-        let input = ImpactInput {
-            mass: self.osc.data().mass.as_view(),
-            j_y: self.jy.rows(0, ny),
-            j_lambda: self.jl.as_view(),
-            j_h: self.jh.as_view(),
-            v: self.v.as_view(),
-            ydot_err: self.ydot_err.rows(0, ny),
-        };
-        let ok = self.impact.update(&timing, &input).is_ok();
-        distribute_velocity_errors(
+        self.projection.apply(
             &self.osc,
+            &mut self.impact,
+            &timing,
+            &self.toe_points[landing_leg],
+            &self.v,
             &mut self.input,
-            ok.then(|| self.impact.ydot_error()),
-            &self.ydot_err,
         );
 
         self.osc.build(&self.v, &self.input);
