@@ -213,10 +213,11 @@ fn print_summary(s: &Summary, quiet: bool) {
                 num("landing_feet_error_xy"),
             ) {
                 println!(
-                    "  jump: input cost J_u {ju:.4}, knee torque peak after landing {knee:.0} N m, feet land {:.0} mm from the reference",
+                    "  jump: input cost J_u {ju:.4}, knee torque peak after landing {knee:.0} N m, feet end {:.0} mm from the reference's landing spot",
                     err * 1e3
                 );
             }
+            print_running(c);
             if let Some(w) = c
                 .get("reference_worst_torque_speed_violation")
                 .filter(|w| !w.is_null())
@@ -257,5 +258,50 @@ fn print_summary(s: &Summary, quiet: bool) {
     }
     if let Some(d) = &s.run_dir {
         println!("{d}");
+    }
+}
+
+/// The running controller's lines (Diss. 4.6; `controller` of `summary.json` from
+/// `task::running`): achieved against commanded speed and yaw rate, stride timing, knee torque
+/// saturation and the mean touchdown errors of the Table 4.4 analogue. Prints nothing for other
+/// controllers.
+fn print_running(c: &serde_json::Value) {
+    use serde_json::Value;
+    let num = |v: &Value, k: &str| v.get(k).and_then(Value::as_f64);
+    let (Some(speed), Some(cmd)) = (
+        num(c, "achieved_speed_mean"),
+        num(c, "commanded_speed_mean"),
+    ) else {
+        return;
+    };
+    let mean = |k: &str| c.get(k).and_then(|d| num(d, "mean")).unwrap_or(f64::NAN);
+    let fall = match num(c, "fall_time") {
+        Some(t) => format!(", fell at {t:.2} s"),
+        None => String::new(),
+    };
+    println!(
+        "  running: forward speed {speed:.2} m/s for {cmd:.2} m/s commanded (means from {:.2} s), yaw rate {:.3} for {:.3} rad/s{fall}",
+        num(c, "speed_from").unwrap_or(0.0),
+        num(c, "achieved_yaw_rate_mean").unwrap_or(f64::NAN),
+        num(c, "commanded_yaw_rate_mean").unwrap_or(f64::NAN),
+    );
+    println!(
+        "  strides: {} touchdowns, stance {:.3} s, flight {:.3} s (means); knee torque at its limit for {:.2} s",
+        c.get("touchdowns").and_then(Value::as_u64).unwrap_or(0),
+        mean("stance_duration"),
+        mean("flight_duration"),
+        num(c, "knee_saturated_time").unwrap_or(f64::NAN),
+    );
+    if let Some(e) = c.get("touchdown_errors") {
+        let f = |k: &str| num(e, k).unwrap_or(f64::NAN);
+        println!(
+            "  touchdown errors (mean |e| over {}): foot forward {:.1} cm, lateral {:.1} cm, vertical {:.1} cm, hip yaw {:.3} rad, toe {:.3} rad",
+            e.get("count").and_then(Value::as_u64).unwrap_or(0),
+            f("foot_forward_m") * 100.0,
+            f("foot_lateral_m") * 100.0,
+            f("foot_vertical_m") * 100.0,
+            f("hip_yaw_rad"),
+            f("toe_rad"),
+        );
     }
 }
