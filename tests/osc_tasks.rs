@@ -235,3 +235,34 @@ fn torque_speed_bounds_narrow_the_input_bounds_at_speed() {
         "{lo} {hi}"
     );
 }
+
+/// The task's `impact_window` reaches every OSC controller, the walking one included (it used
+/// to read only the gains' window): T = 0 is the controller without projection, any other T is
+/// reported as set, and the jumping and running controllers agree.
+#[test]
+fn the_task_impact_window_overrides_the_gains_in_every_osc_controller() {
+    for (task, mode) in [
+        ("rabbit_walk.toml", "invariant"),
+        ("jump.toml", "invariant"),
+        ("run.toml", "no_derivative"),
+    ] {
+        for (window, expect_mode) in [("0.0", "Default"), ("0.03", "")] {
+            let (s, _) = run(
+                task,
+                &[
+                    ("duration", "0.01"),
+                    ("controller.osc.impact_mode", mode),
+                    ("controller.osc.impact_window", window),
+                ],
+            );
+            let c = s.controller.expect("the OSC reports");
+            assert_eq!(c["impact_window"].as_f64(), window.parse().ok(), "{task}");
+            let reported = c["impact_mode"].as_str().unwrap().to_string();
+            if expect_mode.is_empty() {
+                assert_ne!(reported, "Default", "{task}: T > 0 keeps {mode}");
+            } else {
+                assert_eq!(reported, expect_mode, "{task}: T = 0 is no projection");
+            }
+        }
+    }
+}

@@ -29,9 +29,7 @@ use super::{build_model, CoordinateMap, TaskError};
 use crate::config::LoadedTask;
 use crate::config::RobotConfig;
 use crate::control::fsm::{Fsm, FsmSpec};
-use crate::control::osc::impact_invariant::{
-    Activation, Blend, Capacity, ImpactInvariant, ImpactMode, ImpactSettings, ImpactTiming,
-};
+use crate::control::osc::impact_invariant::{Capacity, ImpactInvariant, ImpactMode, ImpactTiming};
 use crate::control::osc::objective::{Evaluated, Objective, Reference};
 use crate::control::osc::qp::OscQpSolver;
 use crate::control::osc::{Osc, TickInput};
@@ -163,35 +161,14 @@ pub fn build(
     }
 
     // Impact handling: T = 0 is the controller without projection.
-    let window = cfg
-        .impact_window
-        .or(g.impact_invariance.as_ref().map(|i| i.window))
-        .unwrap_or(0.05);
-    let tau = cfg
-        .impact_tau
-        .or(g.impact_invariance.as_ref().map(|i| i.blend_tau))
-        .unwrap_or(0.005);
-    let mut mode = match cfg.impact_mode.as_str() {
-        "default" => ImpactMode::Default,
-        "no_derivative" => ImpactMode::NoDerivative,
-        _ => ImpactMode::Invariant,
-    };
-    let blend = if window > 0.0 {
-        Blend::new(window, tau).map_err(|e| setup(e.to_string()))?
-    } else {
-        mode = ImpactMode::Default;
-        Blend::new(0.05, tau).map_err(|e| setup(e.to_string()))?
-    };
+    let (impact_settings, window) = super::osc::impact_settings(g, cfg)?;
+    let mode = impact_settings.mode;
     let nv = m.nv;
     let ny: usize = objectives.iter().map(Objective::dim).sum();
     let nl = 3 * contacts.len() + holonomic.len();
     let nh = holonomic.len();
     let impact_ii = ImpactInvariant::new(
-        ImpactSettings {
-            mode,
-            activation: Activation::Time(blend),
-            rank_tol: 1e-8,
-        },
+        impact_settings,
         Capacity {
             nv,
             max_ny: ny,

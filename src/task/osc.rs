@@ -6,7 +6,9 @@
 use super::controller::Controller;
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, ObjectiveKind as CfgKind};
-use crate::control::osc::impact_invariant::{ImpactInput, ImpactInvariant, ImpactTiming};
+use crate::control::osc::impact_invariant::{
+    Activation, Blend, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings, ImpactTiming,
+};
 use crate::control::osc::measured_outputs::MeasuredOutputs;
 use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
@@ -309,6 +311,42 @@ pub(crate) fn osc_settings(
         w_soft_constraint: cfg.w_soft_constraint.or(g.w_soft_constraint),
         torque_speed_bounds: cfg.torque_speed_bounds,
     }
+}
+
+/// The impact handling of a task (Diss. 4.3, Table 4.6): `impact_mode`, and the projection
+/// window T and blend time constant τ from the task's `impact_window` / `impact_tau` over the
+/// gains' `[osc.impact_invariance]` (T = 0.05 s, τ = 0.005 s when neither sets them). T = 0 is
+/// the controller without projection: the mode becomes `default` (the blend is then unused).
+/// Returns the settings and T.
+pub(crate) fn impact_settings(
+    g: &crate::config::OscGains,
+    cfg: &crate::config::OscControllerConfig,
+) -> Result<(ImpactSettings, f64), TaskError> {
+    let from_gains = g.impact_invariance.as_ref();
+    let window = cfg
+        .impact_window
+        .or(from_gains.map(|i| i.window))
+        .unwrap_or(0.05);
+    let tau = cfg
+        .impact_tau
+        .or(from_gains.map(|i| i.blend_tau))
+        .unwrap_or(0.005);
+    let mut mode = match cfg.impact_mode.as_str() {
+        "default" => ImpactMode::Default,
+        "no_derivative" => ImpactMode::NoDerivative,
+        _ => ImpactMode::Invariant,
+    };
+    if window <= 0.0 {
+        mode = ImpactMode::Default;
+    }
+    let blend = Blend::new(if window > 0.0 { window } else { 0.05 }, tau)
+        .map_err(|e| TaskError::Setup(e.to_string()))?;
+    let settings = ImpactSettings {
+        mode,
+        activation: Activation::Time(blend),
+        rank_tol: 1e-8,
+    };
+    Ok((settings, window))
 }
 
 impl OscController {

@@ -23,8 +23,7 @@ use super::osc::time_stats;
 use super::{build_model, TaskError};
 use crate::config::LoadedTask;
 use crate::control::osc::impact_invariant::{
-    Activation, Blend, Capacity, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings,
-    ImpactTiming,
+    Capacity, ImpactInput, ImpactInvariant, ImpactMode, ImpactTiming,
 };
 use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
@@ -145,6 +144,8 @@ pub struct WalkController {
     impacting: Rms,
     non_impacting: Rms,
     windows: Vec<ImpactWindow>,
+    /// The projection window T (s; 0 = no projection).
+    impact_window: f64,
     /// Index into `u` of the actuator of each FIVE_LINK_JOINTS joint.
     joint_actuator: [usize; 4],
     window_ticks: usize,
@@ -246,21 +247,9 @@ pub fn build(
             })
             .ok_or_else(|| setup(format!("no actuator drives `{j}`")))?;
     }
-    let (window, tau) = gains
-        .impact_invariance
-        .as_ref()
-        .map_or((0.05, 0.005), |i| (i.window, i.blend_tau));
-    let mode = match cfg.impact_mode.as_str() {
-        "default" => ImpactMode::Default,
-        "no_derivative" => ImpactMode::NoDerivative,
-        _ => ImpactMode::Invariant,
-    };
-    let blend = Blend::new(window, tau).map_err(|e| setup(e.to_string()))?;
-    let settings = ImpactSettings {
-        mode,
-        activation: Activation::Time(blend),
-        rank_tol: 1e-8,
-    };
+    // The task's impact_window / impact_tau over the gains' (T = 0: no projection).
+    let (settings, impact_window) = super::osc::impact_settings(gains, cfg)?;
+    let mode = settings.mode;
     let nv = m.nv;
     let impact = ImpactInvariant::new(
         settings,
@@ -295,6 +284,7 @@ pub fn build(
         impacting: Rms::default(),
         non_impacting: Rms::default(),
         windows: Vec::new(),
+        impact_window,
         joint_actuator,
         window_ticks: 0,
         failures: 0,
@@ -448,6 +438,7 @@ impl Controller for WalkController {
     fn report(&self) -> Option<serde_json::Value> {
         Some(serde_json::json!({
             "impact_mode": format!("{:?}", self.mode),
+            "impact_window": self.impact_window,
             "rms_joint_velocity_error_impacting_leg": self.impacting.value(),
             "rms_joint_velocity_error_non_impacting_leg": self.non_impacting.value(),
             "window_ticks": self.window_ticks,
