@@ -161,6 +161,14 @@ fn the_jump_lands_and_the_projection_lowers_the_knee_spike() {
     );
     assert!(c["landing_feet_error_xy"].as_f64().unwrap() < 0.2, "{c}");
     assert_eq!(c["qp_failures"].as_u64(), Some(0));
+    // The reference swings the legs faster than the hip motors' no-load speed at take-off: the
+    // plant's curve cuts their commands, and the run says so.
+    let hips = s
+        .torque_speed_limited
+        .iter()
+        .filter(|(n, t)| n.starts_with("hip_pitch") && *t > 0.02)
+        .count();
+    assert_eq!(hips, 2, "{:?}", s.torque_speed_limited);
     let cost = c["input_cost"].as_f64().unwrap();
     assert!(cost > 0.0 && cost.is_finite());
     let with = c["knee_torque_peak_after_landing"].as_f64().unwrap();
@@ -235,8 +243,18 @@ fn the_box_jump_succeeds_on_the_controller_model() {
     assert!(ok.ok, "{:?}", ok.reasons);
     let f = s.flight.unwrap();
     assert!(f.touchdown.is_some(), "{f:?}");
+    assert!(s.torque_speed_limited.is_empty(), "no curve, no cut");
     let c = s.controller.as_ref().unwrap();
     assert!(c["landing_feet_error_xy"].as_f64().unwrap() < 0.05, "{c}");
+    // The feet reach their targets relative to the pelvis by the landing switch (within 3 cm
+    // forward; on the plant they are 19 cm short, the hip and knee motors at their
+    // no-load speed).
+    let feet = c["flight_end_foot_errors"].as_array().unwrap();
+    assert_eq!(feet.len(), 2, "{c}");
+    for e in feet {
+        let x = e["error"][0].as_f64().unwrap();
+        assert!(x.abs() < 0.03, "{e}");
+    }
     assert_eq!(
         c["reference_torque_speed_violations"], 0,
         "the curve is off"

@@ -205,6 +205,24 @@ fn print_summary(s: &Summary, quiet: bool) {
                 None => println!("  flight: lift-off {:.3} s, still in the air", f.liftoff),
             }
         }
+        if !s.torque_speed_limited.is_empty() {
+            let shown: Vec<String> = s
+                .torque_speed_limited
+                .iter()
+                .take(4)
+                .map(|(n, t)| format!("{n} {t:.3} s"))
+                .collect();
+            let more = s.torque_speed_limited.len().saturating_sub(4);
+            println!(
+                "  torque-speed curve cut the command of: {}{}",
+                shown.join(", "),
+                if more > 0 {
+                    format!(" (+{more} more motors)")
+                } else {
+                    String::new()
+                }
+            );
+        }
         if let Some(c) = &s.controller {
             let num = |k: &str| c.get(k).and_then(serde_json::Value::as_f64);
             if let (Some(ju), Some(knee), Some(err)) = (
@@ -216,6 +234,27 @@ fn print_summary(s: &Summary, quiet: bool) {
                     "  jump: input cost J_u {ju:.4}, knee torque peak after landing {knee:.0} N m, feet end {:.0} mm from the reference's landing spot",
                     err * 1e3
                 );
+            }
+            if let Some(list) = c.get("flight_end_foot_errors").and_then(|v| v.as_array()) {
+                let parts: Vec<String> = list
+                    .iter()
+                    .filter_map(|e| {
+                        let name = e.get("objective")?.as_str()?;
+                        let v: Vec<f64> = e
+                            .get("error")?
+                            .as_array()?
+                            .iter()
+                            .map(|x| x.as_f64().unwrap_or(f64::NAN) * 100.0)
+                            .collect();
+                        Some(format!("{name} [{:.1}, {:.1}, {:.1}]", v[0], v[1], v[2]))
+                    })
+                    .collect();
+                if !parts.is_empty() {
+                    println!(
+                        "  at the landing switch, target - foot relative to the pelvis (cm, world x y z): {}",
+                        parts.join(", ")
+                    );
+                }
             }
             print_running(c);
             if let Some(w) = c

@@ -107,6 +107,8 @@ pub struct Simulator {
     contact_ids: Vec<Option<super::sap::ConstraintId>>,
     contacts: Vec<ContactReport>,
     applied: Vec<f64>,
+    /// Per actuator, the simulated time (s) in which the torque-speed curve cut the command.
+    speed_limited: Vec<f64>,
     external: Vec<(BodyPoint, Vector3<f64>)>,
     stats: StepStats,
     nonconverged: u64,
@@ -177,6 +179,7 @@ impl Simulator {
             contact_ids: Vec::new(),
             contacts: Vec::new(),
             applied: vec![0.0; world.actuators.len()],
+            speed_limited: vec![0.0; world.actuators.len()],
             external: Vec::new(),
             stats: StepStats::default(),
             nonconverged: 0,
@@ -226,6 +229,12 @@ impl Simulator {
     /// Torques applied in the last step (after delay and saturation), per actuator.
     pub fn applied_torques(&self) -> &[f64] {
         &self.applied
+    }
+
+    /// Per actuator (command order), the simulated time (s) so far in which the torque-speed
+    /// curve, not the constant torque limit, cut the (delayed) command by more than 1 %.
+    pub fn speed_limited_time(&self) -> &[f64] {
+        &self.speed_limited
     }
 
     /// Kinematics workspace at the state of the start of the last step (for reporting).
@@ -323,6 +332,9 @@ impl Simulator {
         let u = self.delay.output(self.t);
         for (k, a) in self.world.actuators.iter().enumerate() {
             let ua = a.motor.saturate(u[k], self.v[a.v_idx]); // Diss. 3.4.3
+            if ua.abs() < 0.99 * u[k].abs().min(a.motor.u_max) {
+                self.speed_limited[k] += dt;
+            }
             self.applied[k] = ua;
             self.tau[a.v_idx] += ua;
         }

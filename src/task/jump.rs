@@ -30,7 +30,7 @@ use crate::config::LoadedTask;
 use crate::config::RobotConfig;
 use crate::control::fsm::{Fsm, FsmSpec};
 use crate::control::osc::impact_invariant::{Capacity, ImpactInvariant, ImpactMode, ImpactTiming};
-use crate::control::osc::objective::{Evaluated, Objective, Reference};
+use crate::control::osc::objective::{Evaluated, Objective, ObjectiveKind, Reference};
 use crate::control::osc::qp::OscQpSolver;
 use crate::control::osc::{Osc, TickInput};
 use crate::model::constraints::BodyPoint;
@@ -90,6 +90,12 @@ pub struct JumpController {
     toes: [BodyPoint; 2],
     pelvis: BodyPoint,
     feet_error: Vector3<f64>,
+    /// The FLIGHT state (the one the landing switch ends) and the objectives tracking a foot
+    /// relative to the pelvis (name, index).
+    flight_state: usize,
+    foot_objectives: Vec<(String, usize)>,
+    /// Their errors `y_des - y` on the last FLIGHT tick, i.e. at the landing switch.
+    flight_end_errors: Vec<[f64; 3]>,
     pelvis_error: Vector3<f64>,
     ref_feet_final: Vector3<f64>,
     ref_pelvis_final: Vector3<f64>,
@@ -180,6 +186,16 @@ pub fn build(
 
     let names: Vec<String> = actuators.iter().map(|(n, _)| n.clone()).collect();
     let (acts, to_plant) = super::osc::osc_actuators(robot, &m, &names)?;
+    // Feet relative to the pelvis (Table 4.1 y_L, y_R): the relative point objectives of FLIGHT.
+    let foot_objectives: Vec<(String, usize)> = objectives
+        .iter()
+        .enumerate()
+        .filter(|(k, o)| {
+            let relative = matches!(&o.kind, ObjectiveKind::Translational { relative_to, .. } if !relative_to.is_empty());
+            relative && state_objectives[k_land][*k]
+        })
+        .map(|(k, o)| (o.name.clone(), k))
+        .collect();
     let settings = super::osc::osc_settings(g, cfg, nv);
     let w_input = settings.w_input;
     let map = CoordinateMap::new(q_names, v_names, &m)?;
@@ -251,6 +267,9 @@ pub fn build(
         toes,
         pelvis,
         feet_error: Vector3::zeros(),
+        flight_state: k_land,
+        foot_objectives: foot_objectives.clone(),
+        flight_end_errors: vec![[f64::NAN; 3]; foot_objectives.len()],
         pelvis_error: Vector3::zeros(),
         ref_feet_final: Vector3::zeros(),
         ref_pelvis_final: Vector3::zeros(),
@@ -394,6 +413,12 @@ impl JumpController {
                 }
             }
         }
+        if state == self.flight_state {
+            let diag = self.osc.diagnostics();
+            for (e, (_, k)) in self.flight_end_errors.iter_mut().zip(&self.foot_objectives) {
+                e.copy_from_slice(&diag.objectives[*k].error_y[..3]);
+            }
+        }
         let d = self.osc.data();
         let feet = (self.toes[0].position(d) + self.toes[1].position(d)) * 0.5;
         self.feet_error = feet - self.ref_feet_final;
@@ -422,6 +447,7 @@ impl Controller for JumpController {
             "landing_feet_error": f(&self.feet_error),
             "landing_feet_error_xy": (self.feet_error.x.powi(2) + self.feet_error.y.powi(2)).sqrt(),
             "final_pelvis_error": f(&self.pelvis_error),
+            "flight_end_foot_errors": self.foot_objectives.iter().zip(&self.flight_end_errors).map(|((n, _), e)| serde_json::json!({ "objective": n, "error": e })).collect::<Vec<_>>(),
             "reference_torque_speed_violations": self.infeasible.len(),
             "reference_worst_torque_speed_violation": self.infeasible.iter().max_by(|a, b| (a.torque.abs() - a.limit).total_cmp(&(b.torque.abs() - b.limit))),
             "qp_failures": self.failures,

@@ -81,6 +81,9 @@ pub struct Summary {
     pub faults: Vec<String>,
     /// The run folder, if files were written.
     pub run_dir: Option<String>,
+    /// Per actuator whose command the torque-speed curve (Diss. 3.4.3) cut by more than 1 %:
+    /// its name and the simulated time it was cut (s), longest first. Empty without the curve.
+    pub torque_speed_limited: Vec<(String, f64)>,
     /// What the controller measured (tracking errors, solver statistics).
     pub controller: Option<serde_json::Value>,
     /// The longest phase with no robot contact point touching anything (jumps), if any.
@@ -592,6 +595,7 @@ pub fn simulate(
             .collect(),
         faults: Vec::new(),
         run_dir: None,
+        torque_speed_limited: Vec::new(),
         controller: None,
         flight: None,
         success: None,
@@ -693,6 +697,16 @@ pub fn simulate(
         0.0
     };
     s.max_contact_slip = slip.iter().copied().fold(0.0, f64::max);
+    s.torque_speed_limited = sim
+        .world()
+        .actuators
+        .iter()
+        .zip(sim.speed_limited_time())
+        .filter(|(_, t)| **t > 0.0)
+        .map(|(a, t)| (a.name.clone(), *t))
+        .collect();
+    s.torque_speed_limited
+        .sort_by(|a, b| b.1.total_cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
     s.controller = ctrl.report();
     (s.flight, s.success) = monitor.finish(s.ending);
     Ok((s, sim))
