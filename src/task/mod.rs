@@ -14,6 +14,7 @@ pub mod logging;
 pub mod osc;
 pub mod run;
 pub mod running;
+pub mod timing;
 pub mod tray;
 pub mod walk;
 

@@ -35,7 +35,7 @@ pub struct OscController {
     pub status: Option<OscStatus>,
     held: bool,
     /// Wall time of every tick (s), for the summary's statistics.
-    tick_times: Vec<f64>,
+    tick_times: super::timing::TickTimes,
     qp: OscQpSolver,
 }
 
@@ -93,7 +93,7 @@ pub fn build(
         failures: 0,
         status: None,
         held: false,
-        tick_times: Vec::new(),
+        tick_times: super::timing::TickTimes::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
     })
 }
@@ -374,7 +374,7 @@ impl OscController {
 impl Controller for OscController {
     fn report(&self) -> Option<serde_json::Value> {
         Some(serde_json::json!({
-            "osc_tick": time_stats(&self.tick_times),
+            "osc_tick": self.tick_times.stats(),
             "qp_failures": self.failures,
             "qp_fallbacks_to_clarabel": self.qp.fallbacks,
         }))
@@ -388,7 +388,7 @@ impl Controller for OscController {
     fn tick(&mut self, obs: &Observation) -> &[f64] {
         let start = std::time::Instant::now();
         self.tick_inner(obs);
-        self.tick_times.push(start.elapsed().as_secs_f64());
+        self.tick_times.record(start.elapsed().as_secs_f64());
         &self.u
     }
 }

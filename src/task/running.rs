@@ -43,7 +43,7 @@
 //! 45 deg, so that a fallen robot's flailing does not enter the averages.
 
 use super::controller::Controller;
-use super::osc::{solve_to_plant, time_stats, ImpactProjection};
+use super::osc::{solve_to_plant, ImpactProjection};
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, RelativeTo};
 use crate::control::fsm::running::{PelvisMeasure, RunState, RunTiming, RunningFsm};
@@ -148,7 +148,7 @@ pub struct RunController {
     fall_time: Option<f64>,
     fall_height: f64,
     failures: u64,
-    tick_times: Vec<f64>,
+    tick_times: super::timing::TickTimes,
     qp: OscQpSolver,
     /// Track the stance leg's hip yaw too (`[controller.osc.run].stance_hip_yaw`).
     stance_hip_yaw: bool,
@@ -392,7 +392,7 @@ pub fn build(
             .as_ref()
             .map_or(0.5, |c| c.min_base_height),
         failures: 0,
-        tick_times: Vec::new(),
+        tick_times: super::timing::TickTimes::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
         stance_hip_yaw: run.stance_hip_yaw,
     })
@@ -778,7 +778,7 @@ impl Controller for RunController {
     fn tick(&mut self, obs: &Observation) -> &[f64] {
         let start = std::time::Instant::now();
         self.tick_inner(obs);
-        self.tick_times.push(start.elapsed().as_secs_f64());
+        self.tick_times.record(start.elapsed().as_secs_f64());
         &self.u
     }
 
@@ -819,7 +819,7 @@ impl Controller for RunController {
             "knee_saturated_time": self.knee_saturated_time,
             "qp_failures": self.failures,
             "qp_fallbacks_to_clarabel": self.qp.fallbacks,
-            "osc_tick": time_stats(&self.tick_times),
+            "osc_tick": self.tick_times.stats(),
         }))
     }
 }

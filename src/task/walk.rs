@@ -19,7 +19,6 @@
 //! raw error split at the touchdown, and the largest impacting-leg torque.
 
 use super::controller::Controller;
-use super::osc::time_stats;
 use super::{build_model, TaskError};
 use crate::config::LoadedTask;
 use crate::control::osc::impact_invariant::{
@@ -150,7 +149,7 @@ pub struct WalkController {
     joint_actuator: [usize; 4],
     window_ticks: usize,
     failures: u64,
-    tick_times: Vec<f64>,
+    tick_times: super::timing::TickTimes,
     mode: ImpactMode,
     qp: OscQpSolver,
 }
@@ -288,7 +287,7 @@ pub fn build(
         joint_actuator,
         window_ticks: 0,
         failures: 0,
-        tick_times: Vec::new(),
+        tick_times: super::timing::TickTimes::new(),
         mode,
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
     })
@@ -431,7 +430,7 @@ impl Controller for WalkController {
     fn tick(&mut self, obs: &Observation) -> &[f64] {
         let start = std::time::Instant::now();
         self.tick_inner(obs);
-        self.tick_times.push(start.elapsed().as_secs_f64());
+        self.tick_times.record(start.elapsed().as_secs_f64());
         &self.u
     }
 
@@ -445,7 +444,7 @@ impl Controller for WalkController {
             "impacts": self.windows.iter().map(ImpactWindow::report).collect::<Vec<_>>(),
             "qp_failures": self.failures,
             "qp_fallbacks_to_clarabel": self.qp.fallbacks,
-            "osc_tick": time_stats(&self.tick_times),
+            "osc_tick": self.tick_times.stats(),
         }))
     }
 
