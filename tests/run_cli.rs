@@ -142,4 +142,25 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     // Nothing was run, so no run folder.
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+
+    // A `--set` file path is relative to the current folder, not to the task file, and a wrong
+    // one says so (written as if relative to tasks/, it is not found from the repository root).
+    let o = ctl()
+        .args([
+            "run",
+            "tasks/cassie_drop.toml",
+            "--set",
+            "robot=../robots/cassie.toml",
+            "--out",
+        ])
+        .arg(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("robot file `../robots/cassie.toml` not found")
+            && err.contains("relative to the current folder"),
+        "{err}"
+    );
 }

@@ -507,6 +507,16 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
     }
     let mut set = Vec::new();
     flatten("", &f.set, &mut set);
+    // File references in `set` are relative to the sweep file, like `task` (a `--set` path is
+    // relative to the current folder, so they are rewritten from the sweep file's folder).
+    for (k, v) in &mut set {
+        if ["robot", "controller_robot", "gains"].contains(&k.as_str()) {
+            if let toml::Value::String(rel) = super::overrides::parse_value(v) {
+                let p = join_normalized(&doc.dir, Path::new(&rel));
+                *v = value_text(&toml::Value::String(p.display().to_string()));
+            }
+        }
+    }
     set.sort();
     for (k, _) in &set {
         if let Err(e) = super::overrides::apply(&mut toml::Table::new(), k, "0") {
@@ -730,5 +740,30 @@ mod tests {
         );
         assert_eq!(value_text(&toml::Value::Float(2.0)), "2.0");
         assert_eq!(value_text(&toml::Value::Integer(2)), "2");
+    }
+
+    /// A robot file in a sweep's `set` is relative to the sweep file (as `task` is), whatever
+    /// the current folder, and it is the file the run then loads.
+    #[test]
+    fn set_file_paths_are_relative_to_the_sweep_file() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let sweep = load_sweep(root.join("sweeps/fig4_10_down_jump_controller_model.toml"))
+            .expect("the sweep loads");
+        let (_, robot) = sweep
+            .set
+            .iter()
+            .find(|(k, _)| k == "robot")
+            .expect("robot is set");
+        let toml::Value::String(path) = super::super::overrides::parse_value(robot) else {
+            panic!("a string: {robot}");
+        };
+        let path = Path::new(&path);
+        assert!(path.is_file(), "{}", path.display());
+        assert_eq!(
+            path.canonicalize().unwrap(),
+            root.join("robots/cassie_fixed_springs.toml")
+                .canonicalize()
+                .unwrap()
+        );
     }
 }

@@ -750,20 +750,26 @@ pub(crate) fn check(doc: &Document, loader: &mut Loader) -> (Option<LoadedTask>,
         // Referenced files.
         let robot = reference(
             &mut c,
+            doc,
             "robot",
             loader.robot(&resolve(doc, "robot", &task.robot)),
         );
         let controller_robot = task.controller_robot.as_ref().map(|rel| {
             reference(
                 &mut c,
+                doc,
                 "controller_robot",
                 loader.robot(&resolve(doc, "controller_robot", rel)),
             )
         });
-        let gains = task
-            .gains
-            .as_ref()
-            .map(|rel| reference(&mut c, "gains", loader.gains(&resolve(doc, "gains", rel))));
+        let gains = task.gains.as_ref().map(|rel| {
+            reference(
+                &mut c,
+                doc,
+                "gains",
+                loader.gains(&resolve(doc, "gains", rel)),
+            )
+        });
 
         if let Some(robot) = &robot {
             check_initial(&task.initial, robot, &mut c);
@@ -820,10 +826,23 @@ pub(crate) fn check(doc: &Document, loader: &mut Loader) -> (Option<LoadedTask>,
 }
 
 /// Records a broken reference at `key`; returns the loaded value if it is fine.
-fn reference<T>(c: &mut Checker, key: &str, r: Result<T, (String, String)>) -> Option<T> {
+/// Reports a referenced file's problem at `key`. A path given by `--set` is relative to the
+/// current folder (see [`resolve`]), and the hint says so.
+fn reference<T>(
+    c: &mut Checker,
+    doc: &Document,
+    key: &str,
+    r: Result<T, (String, String)>,
+) -> Option<T> {
     match r {
         Ok(v) => Some(v),
-        Err((msg, expected)) => {
+        Err((msg, mut expected)) => {
+            if doc.is_overridden(&kp![key]) && expected.starts_with("a path relative to the file") {
+                let here = std::env::current_dir()
+                    .map(|d| format!(" ({})", d.display()))
+                    .unwrap_or_default();
+                expected = format!("a `--set` path relative to the current folder{here}");
+            }
             c.value(kp![key], msg, expected);
             None
         }
