@@ -192,3 +192,45 @@ fn a_plan_is_not_used_before_its_solve_has_finished() {
     assert_eq!(c["mpc"]["solves"], 2);
     assert_eq!(c["mpc"]["plans_used"], 1);
 }
+
+/// `tasks/tray_retrieve.toml` for `duration` s with the C3+ consensus weights w_Gλ = w_Gη
+/// replaced by `g_lambda`; the tray's distance to target 1 at the end and its closest approach.
+fn retrieve_progress(g_lambda: f64, duration: f64) -> (f64, f64) {
+    let mut task = load_task(task_path(), &[]).expect("task loads");
+    let c3 = task
+        .gains
+        .as_mut()
+        .and_then(|g| g.c3.as_mut())
+        .expect("[c3] gains");
+    c3.w_g.lambda = g_lambda;
+    c3.w_g.eta = Some(g_lambda);
+    let opts = ctl::task::run::RunOptions {
+        duration: Some(duration),
+        dry: true,
+        ..Default::default()
+    };
+    let (s, _) = ctl::task::run::simulate(&task, &opts, &mut ()).expect("runs");
+    assert_eq!(s.ending, ctl::task::run::Ending::Completed, "{s:#?}");
+    let c = s.controller.as_ref().expect("controller report");
+    assert_eq!(c["qp_failures"], 0);
+    assert_eq!(c["mpc"]["errors"], 0);
+    assert_eq!(c["mpc"]["fallback_plans"], 0);
+    let t = &c["tray"];
+    (
+        t["final_position_error"].as_f64().unwrap(),
+        t["targets"][0]["min_distance"].as_f64().unwrap(),
+    )
+}
+
+#[test]
+fn closed_loop_pulls_the_tray_toward_the_first_target() {
+    // Target 1 of Table 5.1 is 0.25 m from the initial tray. With the consensus weight of the
+    // C3+ QP step raised to 100 (docs/studies/tray/README.md: with Table 5.3's 10 the QP's plan
+    // pulls the tray with contact forces the projection does not keep, and the arm runs the
+    // other way), the plan drags the tray more than 10 cm toward the robot within 0.6 s and it
+    // stays there on the plate (measured: 0.132 m left). A sign error in the contact
+    // Jacobians, the plan-to-OSC map or the force feed-forward stops this progress.
+    let (end, closest) = retrieve_progress(100.0, 0.6);
+    assert!(closest < 0.15, "closest approach {closest} m");
+    assert!(end < 0.16, "distance at the end {end} m");
+}

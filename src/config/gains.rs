@@ -225,6 +225,10 @@ pub struct C3Gains {
     /// (false, dairlib's tray yamls, c3.md §4.2). Not in the tables; default false.
     #[serde(default)]
     pub end_on_qp_step: bool,
+    /// Bound λ >= 0 in C3's QP step (not in the tables nor in the reference, whose QP step
+    /// leaves λ free; `C3Options::lambda_nonnegative`). Default false.
+    #[serde(default)]
+    pub lambda_nonnegative: bool,
     /// Gain k (1/s) of the target tray angular velocity k·(angle-axis orientation error) of
     /// Diss. 5.7.6 (the dissertation gives no value). None: the target velocity stays zero.
     #[serde(default, skip_serializing_if = "Option::is_none")]

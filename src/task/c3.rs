@@ -495,6 +495,7 @@ pub fn tray_options(g: &C3Gains, projection: Projection) -> C3Options {
         admm_iterations: g.admm_iterations as usize,
         rho_scale: g.rho,
         end_on_qp_step: g.end_on_qp_step,
+        lambda_nonnegative: g.lambda_nonnegative,
         projection,
         u_min: Some(DVector::from_column_slice(&g.u_min)),
         u_max: Some(DVector::from_column_slice(&g.u_max)),

@@ -39,6 +39,7 @@ pub(crate) struct QpStep {
     solvers: Vec<QpSolver>,
     u_rows: bool,
     x_rows: bool,
+    l_rows: bool,
     backend: QpBackend,
     riccati: RiccatiQp,
     /// The last setup's data, for assembling the dense QP only when it is needed.
@@ -92,6 +93,7 @@ impl QpStep {
             solvers,
             u_rows: opts.u_min.is_some() || opts.u_max.is_some(),
             x_rows: opts.x_min.is_some() || opts.x_max.is_some(),
+            l_rows: opts.lambda_nonnegative,
             backend: opts.qp_backend,
             riccati: RiccatiQp::default(),
             pending: None,
@@ -165,6 +167,7 @@ impl QpStep {
         let nv = self.nvar();
         let m_eq = n + nn * n + if self.eta { nn * m } else { 0 } + lambda0.map_or(0, |_| m);
         let m_in = if self.u_rows { nn * k } else { 0 }
+            + if self.l_rows { nn * m } else { 0 }
             + if self.x_rows {
                 nn.saturating_sub(1) * n
             } else {
@@ -268,6 +271,14 @@ impl QpStep {
                     }
                 }
             }
+            if self.l_rows {
+                for i in 0..nn {
+                    for c in 0..m {
+                        a[(row, xi(i) + n + c)] = 1.0;
+                        row += 1;
+                    }
+                }
+            }
         }
         {
             let m_in = self.qp.m_in();
@@ -290,6 +301,13 @@ impl QpStep {
                         u[row] = opts.x_max.as_ref().map_or(f64::INFINITY, |v| v[c]);
                         row += 1;
                     }
+                }
+            }
+            if self.l_rows {
+                for _ in 0..nn * m {
+                    l[row] = 0.0;
+                    u[row] = f64::INFINITY;
+                    row += 1;
                 }
             }
             self.qp.l_mut().copy_from_slice(&l);
@@ -396,12 +414,21 @@ impl QpStep {
         }
         let (n, k, nn) = (self.n, self.k, self.horizon);
         let u_count = if self.u_rows { nn * k } else { 0 };
+        let x_count = if self.x_rows {
+            nn.saturating_sub(1) * n
+        } else {
+            0
+        };
         for s in &mut self.solvers {
             let active: Vec<ActiveConstraint> = s
                 .solution()
                 .active_set
                 .iter()
                 .filter_map(|a| {
+                    // The λ ≥ 0 rows (after the state rows) start cold.
+                    if a.row >= u_count + x_count {
+                        return None;
+                    }
                     let row = if a.row < u_count {
                         let (i, c) = (a.row / k, a.row % k);
                         (i >= shift).then(|| (i - shift) * k + c)?

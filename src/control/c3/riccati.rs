@@ -173,6 +173,13 @@ impl RiccatiQp {
                 );
             }
         }
+        if opts.lambda_nonnegative {
+            for i in 0..nn {
+                for c in 0..m {
+                    push(i, n + c, Some(0.0), None);
+                }
+            }
+        }
     }
 
     /// Knot i's Hessian blocks (Hxx, Hwx, Hww) of yᵀHy without the cost-to-go, for the

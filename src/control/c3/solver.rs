@@ -62,6 +62,11 @@ pub struct C3Options {
     pub x_max: Option<DVector<f64>>,
     /// How the QP step is solved.
     pub qp_backend: QpBackend,
+    /// Bound λ ≥ 0 in the QP step (not in the reference, whose QP has no bounds on λ, c3.md
+    /// §2.2). λ ≥ 0 holds on the whole complementarity set, so this only tightens the convex
+    /// relaxation the QP step solves: without it, the Anitescu rays of one contact can take
+    /// opposite signs and give a tangential force with no normal force.
+    pub lambda_nonnegative: bool,
 }
 
 /// The solver of the QP step.
@@ -94,6 +99,7 @@ impl Default for C3Options {
             x_min: None,
             x_max: None,
             qp_backend: QpBackend::Riccati,
+            lambda_nonnegative: false,
         }
     }
 }

@@ -663,6 +663,12 @@ fn riccati_vs_clarabel(
         "{}",
         step.qp.max_violation(&y, 1e20)
     );
+    if c3.options.lambda_nonnegative {
+        let (n, m, _) = c3.lcs.dims();
+        for z in &out.z {
+            assert!(z.rows(n, m).min() >= -1e-9, "λ ≥ 0 bound: {}", z.rows(n, m).min());
+        }
+    }
     let (fr, fc) = (step.qp.objective(&y), step.qp.objective(&reference.x));
     assert!(fr <= fc + 1e-7 * fc.abs().max(1.0), "{fr} vs {fc}");
     Some((&y - &reference.x).amax())
@@ -729,6 +735,7 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
                 }
             })),
             x_max: Some(DVector::from_element(n, 0.6)),
+            lambda_nonnegative: trial % 4 == 1,
             ..C3Options::default()
         };
         let c3 = C3::new(lcs, costs, opts).unwrap();
