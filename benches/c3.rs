@@ -137,6 +137,19 @@ fn bench_tray(c: &mut Criterion) {
             );
         }
     }
+    // The optional λ ≥ 0 bounds of the QP step (`lambda_nonnegative`, off in the gains).
+    {
+        let costs = tray_costs(&g, Projection::C3Plus, model.num_lambda(), x_des.clone());
+        let mut opts = tray_options(&g, Projection::C3Plus);
+        opts.parallel = false;
+        opts.lambda_nonnegative = true;
+        let mut c3 = C3::new(lcs.clone(), costs, opts).unwrap();
+        group.bench_function("c3plus/riccati_lambda_nonnegative", |b| {
+            b.iter(|| {
+                black_box(c3.solve(black_box(&x0)).unwrap());
+            })
+        });
+    }
     let mut mpc = tray_mpc(&g, Projection::C3Plus, x_des.clone()).unwrap();
     group.bench_function("c3plus/cycle", |b| {
         b.iter(|| {

@@ -666,7 +666,11 @@ fn riccati_vs_clarabel(
     if c3.options.lambda_nonnegative {
         let (n, m, _) = c3.lcs.dims();
         for z in &out.z {
-            assert!(z.rows(n, m).min() >= -1e-9, "λ ≥ 0 bound: {}", z.rows(n, m).min());
+            assert!(
+                z.rows(n, m).min() >= -1e-9,
+                "λ ≥ 0 bound: {}",
+                z.rows(n, m).min()
+            );
         }
     }
     let (fr, fc) = (step.qp.objective(&y), step.qp.objective(&reference.x));
