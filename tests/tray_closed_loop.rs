@@ -236,3 +236,57 @@ fn closed_loop_pulls_the_tray_toward_the_first_target() {
     assert!(closest < 0.15, "closest approach {closest} m");
     assert!(end < 0.16, "distance at the end {end} m");
 }
+
+#[test]
+fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() {
+    // One-step check of the MPC model against the SAP simulator at the Table 5.1 initial state
+    // (docs/studies/tray/README.md): the first plan's input u_0 applied to the LCS (its LCP
+    // solved with Lemke) leaves the tray within a few mm over the 75 ms knot, and the simulator
+    // running the plan does the same. The plan's own knot-1 state moves the tray 9 cm toward
+    // the robot, with negative ray forces and a complementarity violation: that plan is the
+    // QP relaxation after 2 ADMM iterations, not an LCS trajectory. The dynamics rows are
+    // met exactly.
+    let task = load_task(task_path(), &[]).expect("task loads");
+    let m = build_sim_model(&task).expect("model");
+    let (q0, v0) = initial_state(&task, &m).expect("initial state");
+    let world = build_world(&task, m).expect("world");
+    let acts: Vec<String> = world.actuators.iter().map(|a| a.name.clone()).collect();
+    let (qn, vn) = (world.model.q_names.clone(), world.model.v_names.clone());
+    let mut ctrl = tray::build(&task, &qn, &vn, &acts).expect("controller");
+    let mut sim = Simulator::new(world, q0, v0).expect("sim");
+    let iq = qn.iter().position(|n| n == "tray_x").expect("tray_x");
+    let obs = sim.observe();
+    let u = ctrl.tick(&obs).to_vec();
+    sim.command(&u);
+    sim.step();
+    let (x0, mpc) = ctrl.last_solve().expect("a solve at t = 0");
+    let x0 = x0.clone();
+    let plan = mpc.c3().plan().clone();
+    let lcs = mpc.lcs_at(&x0).expect("LCS");
+    let k0 = lcs.knot(0);
+    let lambda = k0.solve_lcp(&x0, &plan.u[0]).expect("Lemke");
+    let x1 = k0.next(&x0, &lambda, &plan.u[0]);
+    let tray_step =
+        |x: &nalgebra::DVector<f64>| Vector3::new(x[7] - x0[7], x[8] - x0[8], x[9] - x0[9]).norm();
+    assert!(
+        tray_step(&x1) < 0.004,
+        "LCS moves the tray {}",
+        tray_step(&x1)
+    );
+    // The plan's dynamics rows hold exactly.
+    for i in 0..plan.u.len() - 1 {
+        let r = lcs.knot(i).next(&plan.x[i], &plan.lambda[i], &plan.u[i]);
+        assert!((r - &plan.x[i + 1]).amax() < 1e-9, "knot {i}");
+    }
+    let q = sim.q();
+    let p0 = Vector3::new(q[iq], q[iq + 1], q[iq + 2]);
+    for _ in 0..75 {
+        let obs = sim.observe();
+        let u = ctrl.tick(&obs).to_vec();
+        sim.command(&u);
+        sim.step();
+    }
+    let q = sim.q();
+    let moved = (Vector3::new(q[iq], q[iq + 1], q[iq + 2]) - p0).norm();
+    assert!(moved < 0.004, "the simulator moves the tray {moved}");
+}

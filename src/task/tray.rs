@@ -183,6 +183,8 @@ pub struct TrayController {
     first_error: Option<String>,
     /// A fixed end-effector trajectory instead of the MPC's (tests of the OSC alone).
     ee_override: Option<Override>,
+    /// The LCS state the last solve started from (after eq. 5.12).
+    last_x0: Option<DVector<f64>>,
 }
 
 /// An end-effector trajectory for [`TrayController::track`]: time (s) to position (m), velocity
@@ -374,6 +376,7 @@ pub fn build(
         last_tray_quat: [1.0, 0.0, 0.0, 0.0],
         first_error: None,
         ee_override: None,
+        last_x0: None,
     })
 }
 
@@ -432,6 +435,7 @@ impl TrayController {
     /// Starts a solve at time `t` from the measured LCS state `x`.
     fn start_solve(&mut self, t: f64, mut x: DVector<f64>) {
         self.predict(t, &mut x);
+        self.last_x0 = Some(x.clone());
         let wall = Instant::now();
         let result = self.mpc.solve(&x).map(|p| (p.z.clone(), p.fallback));
         let elapsed = wall.elapsed().as_secs_f64();
@@ -681,6 +685,12 @@ impl TrayController {
     /// Index of the current target.
     pub fn current_target(&self) -> usize {
         self.current
+    }
+
+    /// The LCS state the last MPC solve started from (Diss. 5.4.1 order, after the eq. 5.12
+    /// prediction) and that solve's MPC (its LCS, plan and statistics), for diagnostics.
+    pub fn last_solve(&self) -> Option<(&DVector<f64>, &TrayMpc)> {
+        self.last_x0.as_ref().map(|x| (x, &self.mpc))
     }
 }
 
