@@ -172,7 +172,7 @@ pub struct TrayController {
     predictions: u64,
     prediction_saturated: u64,
     osc_failures: u64,
-    tick_times: Vec<f64>,
+    tick_times: super::timing::TickTimes,
     ee_err_sq: f64,
     ee_err_max: f64,
     force_err_sq: f64,
@@ -366,7 +366,7 @@ pub fn build(
         predictions: 0,
         prediction_saturated: 0,
         osc_failures: 0,
-        tick_times: Vec::new(),
+        tick_times: super::timing::TickTimes::new(),
         ee_err_sq: 0.0,
         ee_err_max: 0.0,
         force_err_sq: 0.0,
@@ -698,7 +698,7 @@ impl Controller for TrayController {
     fn tick(&mut self, obs: &Observation) -> &[f64] {
         let start = Instant::now();
         self.tick_inner(obs);
-        self.tick_times.push(start.elapsed().as_secs_f64());
+        self.tick_times.record(start.elapsed().as_secs_f64());
         &self.u
     }
 
@@ -751,7 +751,7 @@ impl Controller for TrayController {
                 "ee_predictions": self.predictions,
                 "ee_predictions_saturated": self.prediction_saturated,
             },
-            "osc_tick": time_stats(&self.tick_times),
+            "osc_tick": self.tick_times.stats(),
             "qp_failures": self.osc_failures,
             "qp_fallbacks_to_clarabel": self.qp.fallbacks,
             "ee_tracking_error_m": { "rms": (self.ee_err_sq / n).sqrt(), "max": self.ee_err_max },
