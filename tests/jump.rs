@@ -205,17 +205,21 @@ fn reference_torque_speed_violations_are_found() {
 }
 
 /// With the controller's own model as the plant (rigid springs, no torque-speed curve; the
-/// 6 ms delay kept) the box jump lands on the box and stays up: the controller reproduces the
-/// DIRCON jump, and what makes `tasks/box_jump.toml` fail is the plant (the trajectory asks
-/// for torque the motor curve does not give, and the leaf springs), not the OSC.
+/// 6 ms delay kept) the box jump lands on the box and stays up with the dissertation's gains
+/// (gains/cassie_jump.toml, Tables 4.6/4.7) and no flight preview: the controller reproduces
+/// the DIRCON jump there. On the issue's plant the same controller falls (the trajectory asks for
+/// more knee speed than the motor curve gives); see the next test.
 #[test]
 fn the_box_jump_succeeds_on_the_controller_model() {
     let rigid = root().join("robots/cassie_fixed_springs.toml");
     let rigid = rigid.to_str().unwrap();
+    let table = root().join("gains/cassie_jump.toml");
     let t = load_task(
         root().join("tasks/box_jump.toml"),
         &set(&[
             ("robot", rigid),
+            ("gains", table.to_str().unwrap()),
+            ("controller.osc.flight_preview", "0"),
             ("sim.torque_speed", "false"),
             ("duration", "1.6"),
         ]),
@@ -241,4 +245,51 @@ fn the_box_jump_succeeds_on_the_controller_model() {
         c["reference_torque_speed_violations"], 0,
         "the curve is off"
     );
+}
+
+/// `tasks/box_jump.toml` as committed, on the issue's plant (leaf springs, 6 ms delay, the
+/// torque-speed curve): the robot jumps onto the 0.5 m box and is on its feet there 1 s after
+/// the landing (success), its pelvis ends within 0.1 m of the reference's final pelvis (on the
+/// box top, z about 1.2 m, not in front of it) and the feet land within 0.1 m of the reference.
+/// It needs the box-jump gains (stiffer flight-foot z row) and the 0.05 s flight preview.
+#[test]
+fn the_box_jump_lands_on_the_box_on_the_issues_plant() {
+    let t = load_task(root().join("tasks/box_jump.toml"), &[]).unwrap();
+    assert_eq!(t.task.sim.dt, 0.001);
+    assert!(t.task.sim.torque_speed, "the curve is on");
+    let s = simulate(
+        &t,
+        &RunOptions {
+            dry: true,
+            ..Default::default()
+        },
+        &mut (),
+    )
+    .unwrap()
+    .0;
+    let ok = s.success.as_ref().unwrap();
+    assert!(ok.ok, "{:?}", ok.reasons);
+    let f = s.flight.unwrap();
+    assert!(f.liftoff > 0.15 && f.touchdown.is_some(), "{f:?}");
+    let c = s.controller.as_ref().unwrap();
+    let pelvis: Vec<f64> = c["final_pelvis_error"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    assert!(pelvis.iter().all(|e| e.abs() < 0.1), "{c}");
+    assert!(c["landing_feet_error_xy"].as_f64().unwrap() < 0.1, "{c}");
+    assert_eq!(c["qp_failures"].as_u64(), Some(0));
+}
+
+/// A negative flight preview is refused with an error naming the field.
+#[test]
+fn a_negative_flight_preview_is_an_error() {
+    let err = load_task(
+        root().join("tasks/box_jump.toml"),
+        &set(&[("controller.osc.flight_preview", "-0.01")]),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("flight_preview"), "{err}");
 }

@@ -429,6 +429,12 @@ pub struct OscControllerConfig {
     /// centred on the shifted switch.
     #[serde(default)]
     pub landing_offset: f64,
+    /// Preview (s, >= 0) of the jumping controller's FLIGHT targets: in FLIGHT the objectives
+    /// track the reference at `t + flight_preview` (held at the impact time), so the leg tuck is
+    /// commanded that much earlier. Default 0 (Diss. 4.5: the reference at `t`); see
+    /// tasks/box_jump.toml for why the box jump uses it.
+    #[serde(default)]
+    pub flight_preview: f64,
     /// Per objective (by name): measure a translational objective from these frames (their
     /// origins' midpoint) instead of the gains file's `relative_to`.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
@@ -1309,6 +1315,7 @@ fn check_controller(ctrl: &ControllerConfig, model: &RobotConfig, c: &mut Checke
             c.positive(p.join("impact_tau"), t);
         }
         c.finite(p.join("landing_offset"), osc.landing_offset);
+        c.non_negative(p.join("flight_preview"), osc.flight_preview);
         for name in osc.relative_to.keys() {
             c.known_name(
                 p.join("relative_to").join(name.as_str()),

@@ -14,6 +14,10 @@
 //! * **Timing.** The FSM switches FLIGHT → LAND at the trajectory's impact time plus
 //!   `landing_offset` (the transition-time perturbation of 4.5.2); the projection's window is
 //!   centred on that switch. `impact_window = 0` is the controller without projection.
+//! * **Flight preview** (`flight_preview`, default 0, not in the dissertation): in FLIGHT the
+//!   targets are the reference's at `t + flight_preview`, held at the impact time, so a leg
+//!   tuck that the motors' torque-speed curve makes slower than the reference starts earlier
+//!   (the box jump, tasks/box_jump.toml).
 //! * **Projection.** `J_y` stacks the objectives active at the tick, `J_λ` the 4 toe points
 //!   (all contacts after landing) and the loop closures, `J_h` the loop closures (active before
 //!   and after, footnote 5).
@@ -74,6 +78,13 @@ pub struct JumpController {
     input: TickInput,
     impact: ImpactInvariant,
     landing: f64,
+    /// The FSM entry of the flight phase (the one that ends at the landing switch), also its
+    /// trajectory mode index.
+    flight_entry: usize,
+    /// The trajectory's (last) impact time, s.
+    impact_time: f64,
+    /// Preview of the FLIGHT targets (`flight_preview`), s.
+    flight_preview: f64,
     /// The projection's buffers (J_λ: the 4 toe points + rods, J_h: the rods).
     projection: ImpactProjection,
     to_plant: Vec<Option<usize>>,
@@ -259,6 +270,9 @@ pub fn build(
         },
         impact: impact_ii,
         landing,
+        flight_entry: k_land,
+        impact_time: impact,
+        flight_preview: cfg.flight_preview,
         projection: ImpactProjection::new(nv, ny, nc, nh),
         to_plant,
         u: vec![0.0; actuators.len()],
@@ -318,9 +332,21 @@ impl JumpController {
     /// The trajectory's state at `t` in the controller model (held after its end), its
     /// kinematics in `ref_data` and every objective's reference in `refs`.
     fn reference_state(&mut self, t: f64) {
+        self.reference_state_in(t, None);
+    }
+
+    /// [`Self::reference_state`], evaluated in trajectory mode `mode` if given (clamped to its
+    /// interval) instead of the mode active at `t`.
+    fn reference_state_in(&mut self, t: f64, mode: Option<usize>) {
         let end = self.traj.end_time();
-        self.traj
-            .eval_state(&self.traj_map, t.min(end), &mut self.sample);
+        match mode {
+            Some(k) => self
+                .traj
+                .eval_state_in_mode(k, &self.traj_map, t.min(end), &mut self.sample),
+            None => self
+                .traj
+                .eval_state(&self.traj_map, t.min(end), &mut self.sample),
+        }
         self.ref_q.copy_from(&self.sample.q);
         self.ref_v.copy_from(&self.sample.v);
         self.ref_vdot.copy_from(&self.sample.vdot);
@@ -360,7 +386,14 @@ impl JumpController {
         self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
         let phase = self.fsm.advance(t, &[]);
         let state = phase.state.0;
-        self.reference_state(t);
+        // In FLIGHT the targets may be taken `flight_preview` ahead, in the flight mode (held
+        // at its end, the impact).
+        if phase.entry == self.flight_entry && self.flight_preview > 0.0 {
+            let t_ref = (t + self.flight_preview).min(self.impact_time);
+            self.reference_state_in(t_ref, Some(self.flight_entry));
+        } else {
+            self.reference_state(t);
+        }
         for k in 0..self.osc.objectives.len() {
             let active = self.state_objectives[state][k];
             match (&mut self.input.references[k], active) {
