@@ -340,9 +340,10 @@ impl JumpController {
     fn reference_state_in(&mut self, t: f64, mode: Option<usize>) {
         let end = self.traj.end_time();
         match mode {
-            Some(k) => self
-                .traj
-                .eval_state_in_mode(k, &self.traj_map, t.min(end), &mut self.sample),
+            Some(k) => {
+                self.traj
+                    .eval_state_in_mode(k, &self.traj_map, t.min(end), &mut self.sample)
+            }
             None => self
                 .traj
                 .eval_state(&self.traj_map, t.min(end), &mut self.sample),
