@@ -28,7 +28,7 @@
 //!   state; OSC tick times.
 
 use super::controller::Controller;
-use super::osc::{solve_to_plant, time_stats, ImpactProjection};
+use super::osc::{solve_to_plant, ImpactProjection};
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::LoadedTask;
 use crate::config::RobotConfig;
@@ -113,7 +113,7 @@ pub struct JumpController {
     /// Knots where the reference's input exceeds the plant's torque-speed curve.
     infeasible: Vec<TorqueSpeedViolation>,
     failures: u64,
-    tick_times: Vec<f64>,
+    tick_times: super::timing::TickTimes,
     qp: OscQpSolver,
 }
 
@@ -289,7 +289,7 @@ pub fn build(
         ref_pelvis_final: Vector3::zeros(),
         failures: 0,
         infeasible,
-        tick_times: Vec::new(),
+        tick_times: super::timing::TickTimes::new(),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
     };
     // The reference's final feet midpoint and pelvis position (landing errors).
@@ -464,7 +464,7 @@ impl Controller for JumpController {
     fn tick(&mut self, obs: &Observation) -> &[f64] {
         let start = std::time::Instant::now();
         self.tick_inner(obs);
-        self.tick_times.push(start.elapsed().as_secs_f64());
+        self.tick_times.record(start.elapsed().as_secs_f64());
         &self.u
     }
 
@@ -486,7 +486,7 @@ impl Controller for JumpController {
             "reference_worst_torque_speed_violation": self.infeasible.iter().max_by(|a, b| (a.torque.abs() - a.limit).total_cmp(&(b.torque.abs() - b.limit))),
             "qp_failures": self.failures,
             "qp_fallbacks_to_clarabel": self.qp.fallbacks,
-            "osc_tick": time_stats(&self.tick_times),
+            "osc_tick": self.tick_times.stats(),
         }))
     }
 

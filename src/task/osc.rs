@@ -34,21 +34,9 @@ pub struct OscController {
     /// Status of the last tick.
     pub status: Option<OscStatus>,
     held: bool,
-    /// Wall time of every tick (s), for the summary's statistics.
+    /// Tick wall times, for the summary's statistics.
     tick_times: super::timing::TickTimes,
     qp: OscQpSolver,
-}
-
-/// Median, 99th percentile and maximum of `times` (s), in µs.
-pub fn time_stats(times: &[f64]) -> serde_json::Value {
-    let mut t: Vec<f64> = times.iter().map(|x| x * 1e6).collect();
-    t.sort_by(f64::total_cmp);
-    let pick = |p: f64| {
-        t.get(((t.len() as f64 - 1.0) * p).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
-    };
-    serde_json::json!({ "ticks": t.len(), "p50_us": pick(0.5), "p99_us": pick(0.99), "max_us": t.last().copied().unwrap_or(0.0) })
 }
 
 fn v3(a: &[f64; 3]) -> Vector3<f64> {

@@ -31,7 +31,7 @@
 //!   within `reach_radius` of it; the next is given once it has stayed there for its idle time.
 
 use super::controller::Controller;
-use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings, time_stats};
+use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings};
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, TrayControllerConfig};
 use crate::control::c3::tray::{NQ, NU, NX};
