@@ -21,9 +21,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-/// The jump the closed-loop tests run over LCM. `tasks/box_jump.toml` does not succeed
-/// in-process yet; once it does, switching this constant runs the same checks on it.
-const JUMP_TASK: &str = "tasks/jump.toml";
+/// The jump the closed-loop tests run over LCM: the README's main task.
+const JUMP_TASK: &str = "tasks/box_jump.toml";
 
 /// serve-sim's rate for the Cassie jump: real time, as on the robot. Not slower: the
 /// supervisor's velocity trip counts controller ticks (20 rad/s for 10 ticks at 1 kHz, as
@@ -621,10 +620,10 @@ fn mismatched_state_names_are_a_clear_error() {
 /// time and serialized they met it (0.02-0.18 m/s). Printed, not asserted.
 ///
 /// The landing point is no tighter a criterion than the task itself makes it: in-process, the
-/// feet land 13-285 mm from the reference's final point depending on the seed of the task's
-/// 0.02 m/s initial-velocity noise alone (seeds 0-3 at 0.5 ms), because the feet slide after
-/// touchdown. So the LCM run's landing error must lie within the in-process spread over
-/// seeds 0-3 at the same step, plus 50 mm.
+/// feet end 38-53 mm from the reference's final point for the box jump (13-285 mm for the basic
+/// jump, whose feet slide after touchdown) depending on the seed of the task's 0.02 m/s
+/// initial-velocity noise alone (seeds 0-3 at 0.5 ms). So the LCM run's landing error must lie
+/// within the in-process spread over seeds 0-3 at the same step, plus 50 mm.
 ///
 /// The OSC's `lcmt_osc_output` arrives once per tick on the diagnostics channel with the FSM
 /// state of the tick's time, the objectives of that state active, finite values, torques
@@ -786,10 +785,11 @@ fn cassie_jump_over_memq_matches_the_in_process_run() {
             let fz: f64 = d.qp_output.lambda_c_sol.chunks(3).map(|f| f[2]).sum();
             assert!(fz >= -1e-6, "pulling on the ground at t = {t}: {fz} N");
         }
-        // While crouching on the ground, the pelvis tracks its target to within 5 cm.
+        // While crouching on the ground, the pelvis tracks its target to within 8 cm (the box
+        // jump's 0.2 s push-off to 2.5 m/s lags its reference by up to 5 cm vertically).
         if fsm.name(state) == "crouch" {
             let p = &d.tracking_data[0];
-            assert!(p.error_y.iter().all(|e| e.abs() < 0.05), "{:?}", p.error_y);
+            assert!(p.error_y.iter().all(|e| e.abs() < 0.08), "{:?}", p.error_y);
         }
     }
     println!(
