@@ -13,6 +13,18 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// Runs without writing a run folder.
+const DRY: RunOptions = RunOptions {
+    duration: None,
+    out: None,
+    dry: true,
+};
+
+/// The summary of a run of `t` without a run folder.
+fn dry_run(t: &ctl::config::LoadedTask) -> ctl::task::run::Summary {
+    simulate(t, &DRY, &mut ()).expect("the task runs").0
+}
+
 fn set(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
     pairs
         .iter()
@@ -109,15 +121,7 @@ fn an_offset_past_the_flight_phase_is_an_error() {
         &set(&[("controller.osc.landing_offset", "-0.5")]),
     )
     .unwrap();
-    let err = simulate(
-        &t,
-        &RunOptions {
-            dry: true,
-            ..Default::default()
-        },
-        &mut (),
-    )
-    .unwrap_err();
+    let err = simulate(&t, &DRY, &mut ()).unwrap_err();
     assert!(err.to_string().contains("landing_offset"), "{err}");
 }
 
@@ -137,16 +141,7 @@ fn the_jump_lands_and_the_projection_lowers_the_knee_spike() {
             ]),
         )
         .unwrap();
-        simulate(
-            &t,
-            &RunOptions {
-                dry: true,
-                ..Default::default()
-            },
-            &mut (),
-        )
-        .unwrap()
-        .0
+        dry_run(&t)
     };
     let s = run("0.05");
     let ok = s.success.as_ref().unwrap();
@@ -233,16 +228,7 @@ fn the_box_jump_succeeds_on_the_controller_model() {
         ]),
     )
     .unwrap();
-    let s = simulate(
-        &t,
-        &RunOptions {
-            dry: true,
-            ..Default::default()
-        },
-        &mut (),
-    )
-    .unwrap()
-    .0;
+    let s = dry_run(&t);
     let ok = s.success.as_ref().unwrap();
     assert!(ok.ok, "{:?}", ok.reasons);
     let f = s.flight.unwrap();
@@ -275,16 +261,7 @@ fn the_box_jump_lands_on_the_box_on_the_issues_plant() {
     let t = load_task(root().join("tasks/box_jump.toml"), &[]).unwrap();
     assert_eq!(t.task.sim.dt, 0.001);
     assert!(t.task.sim.torque_speed, "the curve is on");
-    let s = simulate(
-        &t,
-        &RunOptions {
-            dry: true,
-            ..Default::default()
-        },
-        &mut (),
-    )
-    .unwrap()
-    .0;
+    let s = dry_run(&t);
     let ok = s.success.as_ref().unwrap();
     assert!(ok.ok, "{:?}", ok.reasons);
     let f = s.flight.unwrap();

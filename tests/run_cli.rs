@@ -115,52 +115,38 @@ fn same_task_and_seed_give_a_bit_identical_log() {
 #[test]
 fn bad_input_is_a_clear_error_not_a_panic() {
     let tmp = tempfile::tempdir().unwrap();
-    let o = ctl()
-        .args(["run", "tasks/no_such_task.toml", "--out"])
-        .arg(tmp.path())
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&o.stderr);
+    // `ctl run ARGS --out TMP` must fail with exit code 2 and no panic; returns its stderr.
+    let refused = |args: &[&str]| {
+        let o = ctl()
+            .arg("run")
+            .args(args)
+            .arg("--out")
+            .arg(tmp.path())
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!err.contains("panicked"), "{err}");
+        err
+    };
+    let err = refused(&["tasks/no_such_task.toml"]);
     assert!(err.contains("no_such_task.toml"), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
 
-    let o = ctl()
-        .args([
-            "run",
-            "tasks/cassie_drop.toml",
-            "--set",
-            "world.mu=-1",
-            "--out",
-        ])
-        .arg(tmp.path())
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = refused(&["tasks/cassie_drop.toml", "--set", "world.mu=-1"]);
     assert!(err.contains("mu"), "{err}");
-    assert!(!err.contains("panicked"), "{err}");
-    // Nothing was run, so no run folder.
-    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
 
     // A `--set` file path is relative to the current folder, not to the task file, and a wrong
     // one says so (written as if relative to tasks/, it is not found from the repository root).
-    let o = ctl()
-        .args([
-            "run",
-            "tasks/cassie_drop.toml",
-            "--set",
-            "robot=../robots/cassie.toml",
-            "--out",
-        ])
-        .arg(tmp.path())
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = refused(&[
+        "tasks/cassie_drop.toml",
+        "--set",
+        "robot=../robots/cassie.toml",
+    ]);
     assert!(
         err.contains("robot file `../robots/cassie.toml` not found")
             && err.contains("relative to the current folder"),
         "{err}"
     );
+    // Nothing was run, so no run folder.
+    assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
 }
