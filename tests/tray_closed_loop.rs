@@ -141,14 +141,20 @@ fn run_task(overrides: &[(&str, &str)], duration: f64) -> ctl::task::run::Summar
         .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
         .collect();
     let task = load_task(task_path(), &ov).expect("task loads");
+    let s = run_completed(&task, duration);
+    assert_eq!(s.nonconverged_steps, 0);
+    s
+}
+
+/// `task` for `duration` s, no files written; it must run to the end.
+fn run_completed(task: &ctl::config::LoadedTask, duration: f64) -> ctl::task::run::Summary {
     let opts = ctl::task::run::RunOptions {
         duration: Some(duration),
         dry: true,
         ..Default::default()
     };
-    let (s, _) = ctl::task::run::simulate(&task, &opts, &mut ()).expect("runs");
+    let (s, _) = ctl::task::run::simulate(task, &opts, &mut ()).expect("runs");
     assert_eq!(s.ending, ctl::task::run::Ending::Completed, "{s:#?}");
-    assert_eq!(s.nonconverged_steps, 0);
     s
 }
 
@@ -204,13 +210,7 @@ fn retrieve_progress(g_lambda: f64, duration: f64) -> (f64, f64) {
         .expect("[c3] gains");
     c3.w_g.lambda = g_lambda;
     c3.w_g.eta = Some(g_lambda);
-    let opts = ctl::task::run::RunOptions {
-        duration: Some(duration),
-        dry: true,
-        ..Default::default()
-    };
-    let (s, _) = ctl::task::run::simulate(&task, &opts, &mut ()).expect("runs");
-    assert_eq!(s.ending, ctl::task::run::Ending::Completed, "{s:#?}");
+    let s = run_completed(&task, duration);
     let c = s.controller.as_ref().expect("controller report");
     assert_eq!(c["qp_failures"], 0);
     assert_eq!(c["mpc"]["errors"], 0);
