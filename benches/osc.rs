@@ -125,7 +125,7 @@ fn panda(c: &mut Criterion) {
             osc.update(&q, &v, &input);
             osc.build(&v, &input);
             let x = solver.solve(&osc.qp).expect("solved");
-            black_box(osc.read_solution(&x, &input)[0]);
+            black_box(osc.read_solution(x.as_slice(), &input)[0]);
         })
     });
 }

@@ -28,17 +28,25 @@ struct Tracking {
     failures: u64,
 }
 
-/// Runs the controller on `trajectory` for `duration` s; errors counted after 0.3 s.
-fn track(trajectory: tray::EeTrajectory, duration: f64) -> Tracking {
+/// `tasks/tray_retrieve.toml`'s controller and simulator at the task's initial state, and the
+/// plant's position coordinate names.
+fn controller_and_sim() -> (tray::TrayController, Simulator, Vec<String>) {
     let task = load_task(task_path(), &[]).expect("task loads");
     let m = build_sim_model(&task).expect("model");
     let (q0, v0) = initial_state(&task, &m).expect("initial state");
     let world = build_world(&task, m).expect("world");
     let acts: Vec<String> = world.actuators.iter().map(|a| a.name.clone()).collect();
     let (qn, vn) = (world.model.q_names.clone(), world.model.v_names.clone());
-    let mut ctrl = tray::build(&task, &qn, &vn, &acts).expect("controller");
+    let ctrl = tray::build(&task, &qn, &vn, &acts).expect("controller");
+    let sim = Simulator::new(world, q0, v0).expect("sim");
+    (ctrl, sim, qn)
+}
+
+/// Runs the controller on `trajectory` for `duration` s; errors counted after 0.3 s.
+fn track(trajectory: tray::EeTrajectory, duration: f64) -> Tracking {
+    let (mut ctrl, mut sim, qn) = controller_and_sim();
+    let q0 = sim.q().clone();
     ctrl.track(trajectory);
-    let mut sim = Simulator::new(world, q0.clone(), v0).expect("sim");
     let iq = qn.iter().position(|n| n == "tray_x").expect("tray_x");
     let tray0 = Vector3::new(q0[iq], q0[iq + 1], q0[iq + 2]);
     let (mut max_err, mut sum_z, mut n, mut max_rot, mut disp) = (0.0f64, 0.0, 0, 0.0f64, 0.0f64);
@@ -246,14 +254,7 @@ fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() 
     // the robot, with negative ray forces and a complementarity violation: that plan is the
     // QP relaxation after 2 ADMM iterations, not an LCS trajectory. The dynamics rows are
     // met exactly.
-    let task = load_task(task_path(), &[]).expect("task loads");
-    let m = build_sim_model(&task).expect("model");
-    let (q0, v0) = initial_state(&task, &m).expect("initial state");
-    let world = build_world(&task, m).expect("world");
-    let acts: Vec<String> = world.actuators.iter().map(|a| a.name.clone()).collect();
-    let (qn, vn) = (world.model.q_names.clone(), world.model.v_names.clone());
-    let mut ctrl = tray::build(&task, &qn, &vn, &acts).expect("controller");
-    let mut sim = Simulator::new(world, q0, v0).expect("sim");
+    let (mut ctrl, mut sim, qn) = controller_and_sim();
     let iq = qn.iter().position(|n| n == "tray_x").expect("tray_x");
     let obs = sim.observe();
     let u = ctrl.tick(&obs).to_vec();

@@ -754,28 +754,15 @@ pub(crate) fn check(doc: &Document, loader: &mut Loader) -> (Option<LoadedTask>,
         check_plain_fields(&task, &mut c);
 
         // Referenced files.
-        let robot = reference(
-            &mut c,
-            doc,
-            "robot",
-            loader.robot(&resolve(doc, "robot", &task.robot)),
-        );
-        let controller_robot = task.controller_robot.as_ref().map(|rel| {
-            reference(
-                &mut c,
-                doc,
-                "controller_robot",
-                loader.robot(&resolve(doc, "controller_robot", rel)),
-            )
-        });
-        let gains = task.gains.as_ref().map(|rel| {
-            reference(
-                &mut c,
-                doc,
-                "gains",
-                loader.gains(&resolve(doc, "gains", rel)),
-            )
-        });
+        let robot = reference(&mut c, doc, "robot", &task.robot, |p| loader.robot(p));
+        let controller_robot = task
+            .controller_robot
+            .as_ref()
+            .map(|rel| reference(&mut c, doc, "controller_robot", rel, |p| loader.robot(p)));
+        let gains = task
+            .gains
+            .as_ref()
+            .map(|rel| reference(&mut c, doc, "gains", rel, |p| loader.gains(p)));
 
         if let Some(robot) = &robot {
             check_initial(&task.initial, robot, &mut c);
@@ -832,18 +819,21 @@ pub(crate) fn check(doc: &Document, loader: &mut Loader) -> (Option<LoadedTask>,
 }
 
 /// Records a broken reference at `key`; returns the loaded value if it is fine.
-/// Reports a referenced file's problem at `key`. A path given by `--set` is relative to the
-/// current folder (see [`resolve`]), and the hint says so.
+/// Loads the file that `key` names (`rel`, resolved by [`resolve`]) with `load`, reporting
+/// its problem at `key`. A missing file given by `--set` gets the hint that such a path is
+/// relative to the current folder.
 fn reference<T>(
     c: &mut Checker,
     doc: &Document,
     key: &str,
-    r: Result<T, (String, String)>,
+    rel: &Path,
+    load: impl FnOnce(&Path) -> Result<T, super::loader::RefProblem>,
 ) -> Option<T> {
-    match r {
+    let path = resolve(doc, key, rel);
+    match load(&path) {
         Ok(v) => Some(v),
         Err((msg, mut expected)) => {
-            if doc.is_overridden(&kp![key]) && expected.starts_with("a path relative to the file") {
+            if doc.is_overridden(&kp![key]) && !path.is_file() {
                 let here = std::env::current_dir()
                     .map(|d| format!(" ({})", d.display()))
                     .unwrap_or_default();

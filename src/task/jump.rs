@@ -101,9 +101,7 @@ pub struct JumpController {
     toes: [BodyPoint; 2],
     pelvis: BodyPoint,
     feet_error: Vector3<f64>,
-    /// The FLIGHT state (the one the landing switch ends) and the objectives tracking a foot
-    /// relative to the pelvis (name, index).
-    flight_state: usize,
+    /// The objectives tracking a foot relative to the pelvis in FLIGHT (name, index).
     foot_objectives: Vec<(String, usize)>,
     /// Their errors `y_des - y` on the last FLIGHT tick, i.e. at the landing switch.
     flight_end_errors: Vec<[f64; 3]>,
@@ -281,9 +279,8 @@ pub fn build(
         toes,
         pelvis,
         feet_error: Vector3::zeros(),
-        flight_state: k_land,
-        foot_objectives: foot_objectives.clone(),
         flight_end_errors: vec![[f64::NAN; 3]; foot_objectives.len()],
+        foot_objectives,
         pelvis_error: Vector3::zeros(),
         ref_feet_final: Vector3::zeros(),
         ref_pelvis_final: Vector3::zeros(),
@@ -447,7 +444,7 @@ impl JumpController {
                 }
             }
         }
-        if state == self.flight_state {
+        if phase.entry == self.flight_entry {
             let diag = self.osc.diagnostics();
             for (e, (_, k)) in self.flight_end_errors.iter_mut().zip(&self.foot_objectives) {
                 e.copy_from_slice(&diag.objectives[*k].error_y[..3]);

@@ -10,7 +10,7 @@ use crate::control::osc::impact_invariant::{
     Activation, Blend, ImpactInput, ImpactInvariant, ImpactMode, ImpactSettings, ImpactTiming,
 };
 use crate::control::osc::measured_outputs::MeasuredOutputs;
-use crate::control::osc::objective::{Objective, ObjectiveKind, Reference};
+use crate::control::osc::objective::{Objective, ObjectiveKind};
 use crate::control::osc::qp::OscQpSolver;
 use crate::control::osc::{Osc, OscActuator, OscSettings, OscStatus, TickInput};
 use crate::model::constraints::{BodyPoint, Distance};
@@ -345,16 +345,8 @@ impl OscController {
 
     /// Freezes every objective's reference at its output in the current state ("hold").
     fn hold_references(&mut self) {
-        let (m, d) = (&self.osc.model, self.osc.data());
-        let mut scratch = nalgebra::DMatrix::zeros(3, m.nv);
-        for (k, o) in self.osc.objectives.iter().enumerate() {
-            let mut ev = o.workspace(m.nv);
-            o.kinematics(m, d, &self.q, &self.v, &mut ev, &mut scratch);
-            self.input.references[k] = Some(Reference {
-                y: ev.y,
-                ydot: DVector::zeros(o.dim()),
-                yddot: DVector::zeros(o.dim()),
-            });
+        for k in 0..self.osc.objectives.len() {
+            self.input.references[k] = Some(self.osc.hold_reference(k, &self.q, &self.v));
         }
     }
 }
@@ -384,13 +376,13 @@ impl Controller for OscController {
 impl OscController {
     fn tick_inner(&mut self, obs: &Observation) {
         self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
+        self.osc.update_model(&self.q, &self.v);
         if !self.held {
-            // Kinematics first so the held outputs are those of the measured state.
-            self.osc.update(&self.q, &self.v, &self.input);
+            // The held outputs are those of the measured state.
             self.hold_references();
             self.held = true;
         }
-        self.osc.update(&self.q, &self.v, &self.input);
+        self.osc.evaluate(&self.q, &self.v, &self.input);
         self.osc.build(&self.v, &self.input);
         if solve_to_plant(
             &mut self.osc,
@@ -419,14 +411,20 @@ pub(crate) fn solve_to_plant(
 ) -> bool {
     match qp.solve(&osc.qp) {
         Ok(x) => {
-            osc.read_solution(&x, input);
-            let t = osc.torques();
-            for (k, idx) in to_plant.iter().enumerate() {
-                u[k] = idx.map_or(0.0, |i| t[i]);
-            }
+            osc.read_solution(x.as_slice(), input);
+            torques_to_plant(osc, to_plant, u);
             true
         }
         Err(_) => false,
+    }
+}
+
+/// Writes the OSC's last torques into the plant's actuator order (0 for an actuator the OSC
+/// does not drive).
+pub(crate) fn torques_to_plant(osc: &Osc, to_plant: &[Option<usize>], u: &mut [f64]) {
+    let t = osc.torques();
+    for (k, idx) in to_plant.iter().enumerate() {
+        u[k] = idx.map_or(0.0, |i| t[i]);
     }
 }
 

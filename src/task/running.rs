@@ -120,8 +120,6 @@ pub struct RunController {
     q: DVector<f64>,
     v: DVector<f64>,
     input: TickInput,
-    /// No references (the kinematics-only update at the start of a tick).
-    empty: TickInput,
     impact: ImpactInvariant,
     mode: ImpactMode,
     window: f64,
@@ -367,7 +365,6 @@ pub fn build(
             contacts_active: vec![false; nc],
             lambda_des: vec![],
         },
-        empty: TickInput::default(),
         impact,
         mode,
         window,
@@ -481,7 +478,7 @@ impl RunController {
         self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
         // Kinematics and dynamics at the measured state (objectives evaluated below, once
         // their references are known).
-        self.osc.update(&self.q, &self.v, &self.empty);
+        self.osc.update_model(&self.q, &self.v);
         let r = self.yaw();
         let measure = self.pelvis_measure();
         let phase = self.fsm.advance(t, &measure);

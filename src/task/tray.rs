@@ -173,6 +173,8 @@ pub struct TrayController {
     prediction_saturated: u64,
     osc_failures: u64,
     tick_times: super::timing::TickTimes,
+    /// The measured LCS state of the tick (a buffer kept across ticks).
+    x_lcs: DVector<f64>,
     ee_err_sq: f64,
     ee_err_max: f64,
     force_err_sq: f64,
@@ -367,6 +369,7 @@ pub fn build(
         prediction_saturated: 0,
         osc_failures: 0,
         tick_times: super::timing::TickTimes::new(),
+        x_lcs: DVector::zeros(NX),
         ee_err_sq: 0.0,
         ee_err_max: 0.0,
         force_err_sq: 0.0,
@@ -382,12 +385,11 @@ pub fn build(
 
 impl TrayController {
     /// The measured LCS state (Diss. 5.4.1 order) from the plant observation, with the arm's
-    /// kinematics of the last [`Osc::update`].
-    fn lcs_state(&self, obs: &Observation) -> DVector<f64> {
+    /// kinematics of the last [`Osc::update_model`], into `x` (length `NX`).
+    fn lcs_state(&self, obs: &Observation, x: &mut DVector<f64>) {
         let d = self.osc.data();
         let p = self.ee_point.position(d);
         let pv = self.ee_point.velocity(d);
-        let mut x = DVector::zeros(NX);
         x.fixed_rows_mut::<3>(0).copy_from(&p);
         for k in 0..7 {
             x[3 + k] = obs.q[self.tray_q + k];
@@ -396,7 +398,6 @@ impl TrayController {
         for k in 0..6 {
             x[NQ + 3 + k] = obs.v[self.tray_v + k];
         }
-        x
     }
 
     /// Eq. (5.12): the end-effector part of `x` replaced by the active plan's state at `t + τ̄`,
@@ -517,48 +518,39 @@ impl TrayController {
     fn tick_inner(&mut self, obs: &Observation) {
         let t = obs.t;
         self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
-        self.osc.update(&self.q, &self.v, &self.input);
+        // Kinematics first: the LCS state and the references come from them; the objectives
+        // are evaluated once the references are set.
+        self.osc.update_model(&self.q, &self.v);
         if !self.started {
             self.started = true;
             self.hold_ee = self.ee_point.position(self.osc.data());
-            let nobj = self.osc.objectives.len();
-            for k in 0..nobj {
-                let dim = self.osc.objectives[k].dim();
-                let y = if Some(k) == self.k_rot {
-                    DVector::from_vec(vec![1.0, 0.0, 0.0, 0.0])
-                } else if Some(k) == self.k_joint {
-                    let ObjectiveKind::Joint { coords } = &self.osc.objectives[k].kind else {
-                        unreachable!()
-                    };
-                    DVector::from_iterator(dim, coords.iter().map(|&(iq, _)| self.q[iq]))
+            for k in 0..self.osc.objectives.len() {
+                let o = &self.osc.objectives[k];
+                let r = if Some(k) == self.k_rot {
+                    Reference::at_rest(DVector::from_vec(vec![1.0, 0.0, 0.0, 0.0]), 3)
+                } else if let (true, ObjectiveKind::Joint { coords }) =
+                    (Some(k) == self.k_joint, &o.kind)
+                {
+                    let y = DVector::from_iterator(
+                        coords.len(),
+                        coords.iter().map(|&(iq, _)| self.q[iq]),
+                    );
+                    Reference::at_rest(y, o.dim())
                 } else {
                     // Other objectives (and the end effector until the first plan): hold.
-                    let mut ev = self.osc.objectives[k].workspace(self.osc.model.nv);
-                    let mut scratch = nalgebra::DMatrix::zeros(3, self.osc.model.nv);
-                    self.osc.objectives[k].kinematics(
-                        &self.osc.model,
-                        self.osc.data(),
-                        &self.q,
-                        &self.v,
-                        &mut ev,
-                        &mut scratch,
-                    );
-                    ev.y
+                    self.osc.hold_reference(k, &self.q, &self.v)
                 };
-                self.input.references[k] = Some(Reference {
-                    y,
-                    ydot: DVector::zeros(dim),
-                    yddot: DVector::zeros(dim),
-                });
+                self.input.references[k] = Some(r);
             }
             self.records[0] = TargetRecord {
                 given_at: t,
                 reached_at: None,
                 min_distance: f64::INFINITY,
             };
-            self.osc.update(&self.q, &self.v, &self.input);
         }
-        let x = self.lcs_state(obs);
+        // The measured LCS state, in a buffer kept across ticks.
+        let mut x = std::mem::take(&mut self.x_lcs);
+        self.lcs_state(obs, &mut x);
         let tray = Vector3::new(x[7], x[8], x[9]);
         self.last_tray = tray;
         self.last_tray_quat = [x[3], x[4], x[5], x[6]];
@@ -593,6 +585,7 @@ impl TrayController {
             r.ydot.copy_from_slice(ydot_ee.as_slice());
         }
         let e = (y_ee - x.fixed_rows::<3>(0)).norm();
+        self.x_lcs = x;
         self.ee_err_sq += e * e;
         self.ee_err_max = self.ee_err_max.max(e);
         self.ticks += 1;
@@ -642,14 +635,10 @@ impl TrayController {
         }
         match self.qp.solve(&self.aug) {
             Ok(x) => {
-                let xs = x.rows(0, n).into_owned();
                 let lam = Vector3::new(x[n], x[n + 1], x[n + 2]);
                 self.force_err_sq += (lam - lambda_ee).norm_squared();
-                self.osc.read_solution(&xs, &self.input);
-                let tq = self.osc.torques();
-                for (k, idx) in self.to_plant.iter().enumerate() {
-                    self.u[k] = idx.map_or(0.0, |i| tq[i]);
-                }
+                self.osc.read_solution(&x.as_slice()[..n], &self.input);
+                super::osc::torques_to_plant(&self.osc, &self.to_plant, &mut self.u);
                 true
             }
             Err(_) => false,

@@ -192,11 +192,28 @@ impl Osc {
 
     /// Updates kinematics at `(q, v)` and evaluates every objective that has a reference.
     pub fn update(&mut self, q: &DVector<f64>, v: &DVector<f64>, input: &TickInput) {
+        self.update_model(q, v);
+        self.evaluate(q, v, input);
+    }
+
+    /// The model half of [`Osc::update`]: kinematics, mass matrix and bias forces at `(q, v)`,
+    /// no objective evaluated. For controllers that choose their references from the
+    /// kinematics; they then call [`Osc::evaluate`] once.
+    pub fn update_model(&mut self, q: &DVector<f64>, v: &DVector<f64>) {
         let m = &self.model;
         model::kinematics::forward_velocity(m, &mut self.data, q, v);
         model::crba::crba_at(m, &mut self.data);
         model::rnea::rnea_at(m, &mut self.data, v, None, true);
-        self.evaluate(q, v, input);
+    }
+
+    /// A reference that holds objective `k` at its output in the state of the last
+    /// [`Osc::update_model`] `(q, v)`, with zero velocity and acceleration.
+    pub fn hold_reference(&self, k: usize, q: &DVector<f64>, v: &DVector<f64>) -> Reference {
+        let o = &self.objectives[k];
+        let mut ev = o.workspace(self.model.nv);
+        let mut scratch = DMatrix::zeros(3, self.model.nv);
+        o.kinematics(&self.model, &self.data, q, v, &mut ev, &mut scratch);
+        Reference::at_rest(ev.y, o.dim())
     }
 
     /// Evaluates every objective that has a reference at the state of the last
@@ -435,11 +452,11 @@ impl Osc {
     }
 
     /// Reads the solution `x` of the last built QP into torques, accelerations and forces.
-    pub fn read_solution(&mut self, x: &DVector<f64>, input: &TickInput) -> &DVector<f64> {
+    pub fn read_solution(&mut self, x: &[f64], input: &TickInput) -> &DVector<f64> {
         let nv = self.model.nv;
         let nu = self.actuators.len();
-        self.vdot.copy_from(&x.rows(0, nv));
-        self.u.copy_from(&x.rows(nv, nu));
+        self.vdot.copy_from_slice(&x[..nv]);
+        self.u.copy_from_slice(&x[nv..nv + nu]);
         let solve_time = self
             .diag
             .built_at
@@ -463,7 +480,7 @@ impl Osc {
 
     /// The solution half of the diagnostics: `[v̇, u, λ_c, λ_h, ε]`, each objective's `ÿ_sol`
     /// and cost, the regularisation costs.
-    fn record_solution(&mut self, x: &DVector<f64>, input: &TickInput, solve_time: f64) {
+    fn record_solution(&mut self, x: &[f64], input: &TickInput, solve_time: f64) {
         let nv = self.model.nv;
         let nu = self.actuators.len();
         let nh = self.holonomic.len();
@@ -473,17 +490,15 @@ impl Osc {
         let d = &mut self.diag;
         d.solved = true;
         d.solve_time = solve_time;
-        d.vdot.copy_from_slice(&x.as_slice()[..nv]);
-        d.u.copy_from_slice(&x.as_slice()[nv..nv + nu]);
+        d.vdot.copy_from_slice(&x[..nv]);
+        d.u.copy_from_slice(&x[nv..nv + nu]);
         d.lambda_c.clear();
-        d.lambda_c
-            .extend_from_slice(&x.as_slice()[nv + nu..nv + nu + nl]);
+        d.lambda_c.extend_from_slice(&x[nv + nu..nv + nu + nl]);
         d.lambda_h
-            .copy_from_slice(&x.as_slice()[nv + nu + nl..nv + nu + nl + nh]);
+            .copy_from_slice(&x[nv + nu + nl..nv + nu + nl + nh]);
         d.epsilon.clear();
         if soft.is_some() {
-            d.epsilon
-                .extend_from_slice(&x.as_slice()[nv + nu + nl + nh..]);
+            d.epsilon.extend_from_slice(&x[nv + nu + nl + nh..]);
         }
         for (k, dg) in d.objectives.iter_mut().enumerate() {
             if !dg.active {

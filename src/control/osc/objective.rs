@@ -67,6 +67,18 @@ pub struct Reference {
     pub yddot: DVector<f64>,
 }
 
+impl Reference {
+    /// Holding `y` at rest: zero velocity and acceleration of the objective's dimension `dim`
+    /// (3 for a rotation, whose `y` is a quaternion).
+    pub fn at_rest(y: DVector<f64>, dim: usize) -> Self {
+        Self {
+            y,
+            ydot: DVector::zeros(dim),
+            yddot: DVector::zeros(dim),
+        }
+    }
+}
+
 /// An objective evaluated at the current state.
 #[derive(Debug, Clone)]
 pub struct Evaluated {
@@ -255,21 +267,8 @@ impl Objective {
     /// Commanded output acceleration of Diss. (3.17) from an evaluation: `ÿ_des + K_p e +
     /// K_d ė` with `ė = ẏ_des - ẏ`, or `ė = vel_err` when the caller supplies the (projected)
     /// velocity error (Diss. (4.10)). `yaw` rotates errors and gains into the yaw frame.
-    pub fn command(
-        &self,
-        ev: &Evaluated,
-        reference: &Reference,
-        vel_err: Option<&DVector<f64>>,
-        kd_scale: f64,
-        yaw: Option<&Matrix3<f64>>,
-    ) -> DVector<f64> {
-        let mut out = DVector::zeros(ev.dim);
-        self.command_into(ev, reference, vel_err, kd_scale, yaw, &mut out);
-        out
-    }
-
-    /// [`Self::command`] into `out` (resized to the output dimension if needed; no allocation
-    /// once it has the right size).
+    /// Written into `out` (resized to the output dimension if needed; no allocation once it
+    /// has the right size).
     pub fn command_into(
         &self,
         ev: &Evaluated,
