@@ -258,3 +258,79 @@ fn ctl_inspect_tray_plan_prints_the_open_loop_plan() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown coordinate `ee_q`"));
 }
+
+/// The C3+ solve of both tray instances (Table 5.1 start with Table 5.3; the 5.7.6 start with
+/// Table 5.4, wall contact) re-done by an independent implementation: `tools/c3_osqp_check.py`
+/// writes the QP step as one sparse QP solved by OSQP (the reference's solver, c3.md §2.2),
+/// computes scale_lcs itself and runs its own projection, dual update and ρ schedule from
+/// c3.md. It reads the instance from `ctl inspect tray-plan --problem` and compares its final-QP
+/// x, u, λ and the plan's u with ctl's (tight OSQP tolerances, so the check is of the
+/// algorithm). Skipped with a reason when Python's numpy/scipy/osqp are missing.
+#[test]
+fn an_independent_osqp_c3_plus_gives_the_same_tray_plans() {
+    let probe = std::process::Command::new("python3")
+        .args(["-c", "import numpy, scipy, osqp"])
+        .output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        println!("skipped: python3 with numpy, scipy and osqp not available (pip install osqp)");
+        return;
+    }
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let cases = [
+        (
+            "tray_c3.toml",
+            "ee_x=0.553,ee_z=0.452,tray_x=0.7,tray_z=0.49",
+            "ee_x=0.45,ee_z=0.475,tray_x=0.45,tray_z=0.49",
+        ),
+        (
+            "tray_wall_c3.toml",
+            "ee_x=0.55,ee_z=0.469,tray_qw=0.925,tray_qz=0.38,tray_x=0.55,tray_y=0.02,tray_z=0.485",
+            "ee_x=0.55,ee_z=0.469,tray_x=0.55,tray_z=0.485",
+        ),
+    ];
+    for (file, x0, target) in cases {
+        let plan = std::process::Command::new(env!("CARGO_BIN_EXE_ctl"))
+            .args([
+                "inspect",
+                "tray-plan",
+                "--problem",
+                "--x0",
+                x0,
+                "--target",
+                target,
+            ])
+            .arg(root.join("gains").join(file))
+            .output()
+            .expect("ctl runs");
+        assert!(
+            plan.status.success(),
+            "{}",
+            String::from_utf8_lossy(&plan.stderr)
+        );
+        let mut check = std::process::Command::new("python3")
+            .arg(root.join("tools/c3_osqp_check.py"))
+            .args(["--tol", "1e-6"])
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("python3 runs");
+        use std::io::Write;
+        check
+            .stdin
+            .take()
+            .expect("stdin")
+            .write_all(&plan.stdout)
+            .expect("write the instance");
+        let out = check.wait_with_output().expect("check finishes");
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{file}: {text}{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value = serde_json::from_str(text.trim()).expect("json");
+        assert_eq!(v["ok"], true, "{file}: {v}");
+        println!("{file}: {}", v["max_abs_difference"]);
+    }
+}

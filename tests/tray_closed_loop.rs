@@ -224,6 +224,20 @@ fn retrieve_progress(g_lambda: f64, duration: f64) -> (f64, f64) {
     assert_eq!(c["mpc"]["errors"], 0);
     assert_eq!(c["mpc"]["fallback_plans"], 0);
     let t = &c["tray"];
+    // Target 1 is not reached in this time, so targets 2 and 3 were never given.
+    assert_eq!(t["targets_reached"], 0);
+    for later in 1..3 {
+        assert!(
+            t["targets"][later]["given_at"].is_null(),
+            "{}",
+            t["targets"]
+        );
+        assert!(
+            t["targets"][later]["min_distance"].is_null(),
+            "{}",
+            t["targets"]
+        );
+    }
     (
         t["final_position_error"].as_f64().unwrap(),
         t["targets"][0]["min_distance"].as_f64().unwrap(),

@@ -124,3 +124,46 @@ fn box_object_rests_on_the_ground_and_stops_after_the_coulomb_distance() {
     assert!((dy - expect).abs() < 0.03 * expect, "{dy} vs {expect}");
     assert!(c.max_tilt_deg < 1.0, "{c:?}");
 }
+
+/// `[initial.noise] object_xy / object_yaw` (the seeded tray perturbation of repeated tray
+/// trials, Diss. 5.7.1): the tray starts shifted by a seed-dependent few millimetres and then
+/// rests there; the same seed gives the same start, another seed another, and without the
+/// noise keys the start is the task's.
+#[test]
+fn object_noise_shifts_the_tray_start_by_seed() {
+    let noisy = |seed: u64| {
+        let s = run(
+            &[
+                (
+                    "initial.noise",
+                    "{ object_xy = 0.005, object_yaw = 0.05 }".into(),
+                ),
+                ("sim.seed", seed.to_string()),
+            ],
+            0.3,
+        );
+        let t = object(&s, "tray");
+        // It rests where it starts: the shift is the noise, not motion.
+        assert!(t.max_displacement < 1e-3, "{t:?}");
+        [
+            t.final_position[0] - START[0],
+            t.final_position[1] - START[1],
+        ]
+    };
+    let (a, b, a2) = (noisy(1), noisy(2), noisy(1));
+    assert_eq!(a, a2);
+    let norm = |d: [f64; 2]| d[0].hypot(d[1]);
+    for d in [a, b] {
+        // A 5 mm standard deviation per axis: a shift in (0.1 mm, 2.5 cm) for any sane draw.
+        assert!(norm(d) > 1e-4 && norm(d) < 0.025, "{d:?}");
+    }
+    assert!(norm([a[0] - b[0], a[1] - b[1]]) > 1e-4, "{a:?} {b:?}");
+    let plain = run(&[("sim.seed", "1".into())], 0.3);
+    let t = object(&plain, "tray");
+    assert!(
+        norm([
+            t.final_position[0] - START[0],
+            t.final_position[1] - START[1]
+        ]) < 1e-4
+    );
+}

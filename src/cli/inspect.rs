@@ -57,6 +57,11 @@ pub enum InspectCommand {
         /// Projection: c3plus, qp or miqp.
         #[arg(long, default_value = "c3plus")]
         projection: String,
+        /// Also print the problem itself (`problem`: the unscaled LCS at x0, the costs, bounds
+        /// and ADMM options) and each knot's QP λ, so another C3 implementation can solve the
+        /// same instance (tools/c3_osqp_check.py).
+        #[arg(long)]
+        problem: bool,
     },
 }
 
@@ -117,7 +122,8 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
             x0,
             target,
             projection,
-        } => return super::tray_plan::run(&gains, &x0, &target, &projection),
+            problem,
+        } => return super::tray_plan::run(&gains, &x0, &target, &projection, problem),
     };
     let cfg = match config::load_robot(&robot) {
         Ok(c) => c,

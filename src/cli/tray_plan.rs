@@ -6,21 +6,30 @@
 //! complementary), the final QP's values (`*_qp`: λ there is not constrained to be ≥ 0 and is
 //! consistent with the rest only as far as the ADMM has converged), and the solve statistics. States are
 //! given by the names of `[c3.lcs]` on top of the zero state with an identity tray quaternion
-//! (`ee_x=0.55,ee_z=0.45,tray_x=0.7,tray_z=0.49`) or as all 19 values.
+//! (`ee_x=0.55,ee_z=0.45,tray_x=0.7,tray_z=0.49`) or as all 19 values. With `--problem` the
+//! instance itself is printed too (the unscaled LCS at x0, which the MPC repeats over the
+//! horizon, the costs, bounds and ADMM options), so that an independent implementation can
+//! solve it: `tools/c3_osqp_check.py` does, with OSQP as the reference does (c3.md §2.2).
 
 use super::inspect::parse_vec;
 use crate::config;
 use crate::control::c3::lcs_factory::ContactModel;
 use crate::control::c3::tray::NX;
-use crate::control::c3::Projection;
+use crate::control::c3::{Lcs, Projection, C3};
 use crate::task::c3::tray_mpc;
-use nalgebra::DVector;
+use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 use std::path::Path;
 use std::process::ExitCode;
 
 /// Runs `ctl inspect tray-plan`.
-pub(super) fn run(gains: &Path, x0: &str, target: &str, projection: &str) -> ExitCode {
+pub(super) fn run(
+    gains: &Path,
+    x0: &str,
+    target: &str,
+    projection: &str,
+    problem: bool,
+) -> ExitCode {
     let g = match config::load_gains(gains) {
         Ok(g) => g,
         Err(e) => {
@@ -71,6 +80,13 @@ pub(super) fn run(gains: &Path, x0: &str, target: &str, projection: &str) -> Exi
             return ExitCode::from(2);
         }
     };
+    let lcs0 = match mpc.lcs_at(&x) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let plan = match mpc.solve(&x) {
         Ok(p) => p.clone(),
         Err(e) => {
@@ -95,7 +111,7 @@ pub(super) fn run(gains: &Path, x0: &str, target: &str, projection: &str) -> Exi
     let knots: Vec<_> = (0..plan.z.len())
         .map(|i| {
             let z = &plan.z[i];
-            json!({
+            let mut k = json!({
                 "t": i as f64 * c3g.dt,
                 "x": z.rows(0, NX).as_slice(),
                 "u": z.rows(NX + m, 3).as_slice(),
@@ -103,11 +119,15 @@ pub(super) fn run(gains: &Path, x0: &str, target: &str, projection: &str) -> Exi
                 "x_qp": plan.x[i].as_slice(),
                 "u_qp": plan.u[i].as_slice(),
                 "normal_force_qp": normal(&plan.lambda[i]),
-            })
+            });
+            if problem {
+                k["lambda_qp"] = json!(plan.lambda[i].as_slice());
+            }
+            k
         })
         .collect();
     let s = mpc.c3().stats();
-    let out = json!({
+    let mut out = json!({
         "gains": gains.display().to_string(),
         "projection": projection.name(),
         "state_names": names,
@@ -123,6 +143,9 @@ pub(super) fn run(gains: &Path, x0: &str, target: &str, projection: &str) -> Exi
         "projection_nodes": s.projection_nodes,
         "consensus_residual": s.consensus_residual,
     });
+    if problem {
+        out["problem"] = problem_json(&lcs0, mpc.c3(), &x);
+    }
     println!("{}", serde_json::to_string_pretty(&out).expect("json"));
     if plan.fallback {
         eprintln!(
@@ -132,4 +155,40 @@ pub(super) fn run(gains: &Path, x0: &str, target: &str, projection: &str) -> Exi
         return ExitCode::from(1);
     }
     ExitCode::SUCCESS
+}
+
+/// The instance of one solve: knot 0 of the unscaled LCS (the MPC repeats it over the
+/// horizon), x0, the costs (diagonals; Q_N = Q), the bounds (null = none) and the options.
+fn problem_json(lcs: &Lcs, c3: &C3, x0: &DVector<f64>) -> serde_json::Value {
+    let rows = |a: &DMatrix<f64>| -> Vec<Vec<f64>> {
+        (0..a.nrows())
+            .map(|r| a.row(r).iter().copied().collect())
+            .collect()
+    };
+    let diag = |a: &DMatrix<f64>| -> Vec<f64> { a.diagonal().iter().copied().collect() };
+    let bound = |b: &Option<DVector<f64>>| -> Option<Vec<Option<f64>>> {
+        b.as_ref()
+            .map(|v| v.iter().map(|x| x.is_finite().then_some(*x)).collect())
+    };
+    let k = lcs.knot(0);
+    let (costs, o) = (c3.costs(), c3.options());
+    json!({
+        "horizon": lcs.horizon(),
+        "A": rows(&k.A), "B": rows(&k.B), "D": rows(&k.D), "d": k.d.as_slice(),
+        "E": rows(&k.E), "F": rows(&k.F), "H": rows(&k.H), "c": k.c.as_slice(),
+        "x0": x0.as_slice(),
+        "x_des": costs.x_des[0].as_slice(),
+        "q": diag(&costs.q[0]),
+        "r": diag(&costs.r[0]),
+        "g": costs.g.as_slice(),
+        "u": costs.u.as_slice(),
+        "u_min": bound(&o.u_min), "u_max": bound(&o.u_max),
+        "x_min": bound(&o.x_min), "x_max": bound(&o.x_max),
+        "rho_scale": o.rho_scale,
+        "admm_iterations": o.admm_iterations,
+        "end_on_qp_step": o.end_on_qp_step,
+        "scale_lcs": o.scale_lcs,
+        "scale": c3.lcs().1,
+        "projection": o.projection.name(),
+    })
 }

@@ -306,6 +306,13 @@ pub struct InitialNoise {
     /// Standard deviation of a horizontal shift of the floating base (m), >= 0.
     #[serde(default)]
     pub base_xy: f64,
+    /// Standard deviation of a horizontal shift of every free `[[world.objects]]` body (m),
+    /// >= 0 (e.g. the tray's initial position for repeated tray trials, Diss. 5.7.1).
+    #[serde(default)]
+    pub object_xy: f64,
+    /// Standard deviation of a rotation of every free object about the world z axis (rad), >= 0.
+    #[serde(default)]
+    pub object_yaw: f64,
 }
 
 /// When a run counts as a success (`summary.json`'s `success`): only the listed contact points
@@ -1122,6 +1129,8 @@ fn check_initial(init: &InitialState, robot: &RobotConfig, c: &mut Checker) {
     if let Some(n) = &init.noise {
         c.non_negative(p.join("noise").join("v"), n.v);
         c.non_negative(p.join("noise").join("base_xy"), n.base_xy);
+        c.non_negative(p.join("noise").join("object_xy"), n.object_xy);
+        c.non_negative(p.join("noise").join("object_yaw"), n.object_yaw);
     }
     // The quaternion the pose and `q` give together must be a unit quaternion.
     if init.pose.is_some() {

@@ -425,8 +425,10 @@ impl StepMonitor {
     }
 }
 
-/// Adds the seeded Gaussian noise of `[initial.noise]` to the robot's initial velocities and a
-/// horizontal shift of its floating base (Box-Muller on a ChaCha stream from `seed`).
+/// Adds the seeded Gaussian noise of `[initial.noise]` to the robot's initial velocities, a
+/// horizontal shift of its floating base, and a horizontal shift and a yaw rotation of every
+/// free object (the floating bodies after the robot's; Box-Muller on a ChaCha stream from
+/// `seed`, robot first, so adding object noise leaves the robot's draws unchanged).
 fn perturb_initial_state(
     n: &crate::config::InitialNoise,
     seed: u64,
@@ -455,6 +457,25 @@ fn perturb_initial_state(
         for k in 0..nvb {
             v[iv + k] += n.v * gauss();
         }
+    }
+    if n.object_xy == 0.0 && n.object_yaw == 0.0 {
+        return;
+    }
+    for b in &m.bodies[robot_bodies..] {
+        if b.joint != JointKind::Floating {
+            continue;
+        }
+        let iq = b.q_idx;
+        q[iq + 4] += n.object_xy * gauss();
+        q[iq + 5] += n.object_xy * gauss();
+        // q_new = q_z(yaw) ⊗ q (world-frame rotation), quaternions [w, x, y, z].
+        let half = 0.5 * n.object_yaw * gauss();
+        let (c, s) = (half.cos(), half.sin());
+        let (w, x, y, z) = (q[iq], q[iq + 1], q[iq + 2], q[iq + 3]);
+        q[iq] = c * w - s * z;
+        q[iq + 1] = c * x - s * y;
+        q[iq + 2] = c * y + s * x;
+        q[iq + 3] = c * z + s * w;
     }
 }
 

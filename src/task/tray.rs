@@ -116,14 +116,25 @@ struct Target {
 }
 
 /// Per-target record for the summary.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone)]
 struct TargetRecord {
-    /// When the target was given (s).
-    given_at: f64,
+    /// When the target was given (s); None while it has not been given.
+    given_at: Option<f64>,
     /// First time the tray was within reach (s).
     reached_at: Option<f64>,
     /// Closest distance of the tray to the target position while it was current (m).
     min_distance: f64,
+}
+
+impl TargetRecord {
+    /// A target given at `t`, not reached yet; `None`: not given yet.
+    fn given(t: Option<f64>) -> Self {
+        Self {
+            given_at: t,
+            reached_at: None,
+            min_distance: f64::INFINITY,
+        }
+    }
 }
 
 /// The tray MPC + Franka OSC controller.
@@ -354,7 +365,7 @@ pub fn build(
         targets,
         current: 0,
         within_since: None,
-        records: vec![TargetRecord::default(); ntargets],
+        records: vec![TargetRecord::given(None); ntargets],
         started: false,
         hold_ee: Vector3::zeros(),
         active: None,
@@ -500,11 +511,7 @@ impl TrayController {
             if t - since >= tg.idle && self.current + 1 < self.targets.len() {
                 self.current += 1;
                 self.within_since = None;
-                self.records[self.current] = TargetRecord {
-                    given_at: t,
-                    reached_at: None,
-                    min_distance: f64::INFINITY,
-                };
+                self.records[self.current] = TargetRecord::given(Some(t));
                 // set_target only fails on a wrong length, which build rules out.
                 let _ = self
                     .mpc
@@ -542,11 +549,7 @@ impl TrayController {
                 };
                 self.input.references[k] = Some(r);
             }
-            self.records[0] = TargetRecord {
-                given_at: t,
-                reached_at: None,
-                min_distance: f64::INFINITY,
-            };
+            self.records[0] = TargetRecord::given(Some(t));
         }
         // The measured LCS state, in a buffer kept across ticks.
         let mut x = std::mem::take(&mut self.x_lcs);

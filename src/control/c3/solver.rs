@@ -327,6 +327,11 @@ impl C3 {
         (&self.lcs, self.scale)
     }
 
+    /// The costs.
+    pub fn costs(&self) -> &C3Costs {
+        &self.costs
+    }
+
     /// The options.
     pub fn options(&self) -> &C3Options {
         &self.options
