@@ -150,3 +150,27 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     // Nothing was run, so no run folder.
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
 }
+
+/// Runs started at the same moment (two terminals, a shell loop with `&`) get different run
+/// folders: the folder is claimed atomically, not after an `exists()` check that two
+/// processes can both pass and then write into one folder.
+#[test]
+fn concurrent_runs_get_different_folders() {
+    let out = std::env::temp_dir().join(format!("ctl-run-dirs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let barrier = std::sync::Arc::new(std::sync::Barrier::new(8));
+    let handles: Vec<_> = (0..8)
+        .map(|_| {
+            let (out, barrier) = (out.clone(), barrier.clone());
+            std::thread::spawn(move || {
+                barrier.wait();
+                ctl::task::run::make_run_dir(&out, "same_task").expect("run folder")
+            })
+        })
+        .collect();
+    let dirs: std::collections::BTreeSet<_> =
+        handles.into_iter().map(|h| h.join().unwrap()).collect();
+    assert_eq!(dirs.len(), 8, "{dirs:?}");
+    assert!(dirs.iter().all(|d| d.is_dir()));
+    let _ = std::fs::remove_dir_all(&out);
+}

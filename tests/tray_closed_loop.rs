@@ -18,6 +18,19 @@ fn task_path() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/tray_retrieve.toml")
 }
 
+/// `tasks/tray_retrieve.toml` with Diss. Table 5.3 itself (`gains/tray_c3.toml`) instead of the
+/// re-tuned gains the task uses, and `overrides`: the tests below that pin the behaviour of the
+/// dissertation's parameters.
+fn table_5_3_task(overrides: &[(String, String)]) -> ctl::config::LoadedTask {
+    let gains = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("gains/tray_c3.toml");
+    let mut ov = vec![(
+        "gains".to_owned(),
+        format!("{:?}", gains.display().to_string()),
+    )];
+    ov.extend_from_slice(overrides);
+    load_task(task_path(), &ov).expect("task loads")
+}
+
 /// Result of an OSC-only run.
 struct Tracking {
     /// Largest position error after the settling time (m) and its largest z component (signed).
@@ -31,7 +44,7 @@ struct Tracking {
 /// `tasks/tray_retrieve.toml`'s controller and simulator at the task's initial state, and the
 /// plant's position coordinate names.
 fn controller_and_sim() -> (tray::TrayController, Simulator, Vec<String>) {
-    let task = load_task(task_path(), &[]).expect("task loads");
+    let task = table_5_3_task(&[]);
     let m = build_sim_model(&task).expect("model");
     let (q0, v0) = initial_state(&task, &m).expect("initial state");
     let world = build_world(&task, m).expect("world");
@@ -142,13 +155,13 @@ fn force_objective_is_a_feed_forward_with_the_right_sign() {
     );
 }
 
-/// `tasks/tray_retrieve.toml` for `duration` s with `overrides`, no files written.
+/// `tasks/tray_retrieve.toml` with Table 5.3 for `duration` s with `overrides`, no files written.
 fn run_task(overrides: &[(&str, &str)], duration: f64) -> ctl::task::run::Summary {
     let ov: Vec<(String, String)> = overrides
         .iter()
         .map(|(k, v)| ((*k).to_owned(), (*v).to_owned()))
         .collect();
-    let task = load_task(task_path(), &ov).expect("task loads");
+    let task = table_5_3_task(&ov);
     let s = run_completed(&task, duration);
     assert_eq!(s.nonconverged_steps, 0);
     s
@@ -210,7 +223,7 @@ fn a_plan_is_not_used_before_its_solve_has_finished() {
 /// `tasks/tray_retrieve.toml` for `duration` s with the C3+ consensus weights w_Gλ = w_Gη
 /// replaced by `g_lambda`; the tray's distance to target 1 at the end and its closest approach.
 fn retrieve_progress(g_lambda: f64, duration: f64) -> (f64, f64) {
-    let mut task = load_task(task_path(), &[]).expect("task loads");
+    let mut task = table_5_3_task(&[]);
     let c3 = task
         .gains
         .as_mut()
@@ -304,4 +317,53 @@ fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() 
     let q = sim.q();
     let moved = (Vector3::new(q[iq], q[iq + 1], q[iq + 2]) - p0).norm();
     assert!(moved < 0.004, "the simulator moves the tray {moved}");
+}
+
+/// The tasks' own, re-tuned gains (gains/tray_c3_sim.toml; docs/studies/tray/README.md): from
+/// the Table 5.1 start the plate slides the tray off its supports and reaches target 1 (within
+/// 5 cm of [0.45, 0, 0.49]), which Table 5.3 itself never does in this simulator (closest 0.25
+/// m, the start). Measured at the unperturbed start: reached at 7.2 s; over 20 perturbed trials
+/// 19 reach it, between 1.7 and 10.5 s (sweeps/tray_retrieve_trials.toml). The closed loop is
+/// sensitive to small changes (the gait of strokes differs), so a legitimate change of the
+/// plans can move this time: re-measure with the sweep then.
+#[test]
+fn the_re_tuned_retrieval_reaches_the_first_target() {
+    let task = load_task(task_path(), &[]).expect("task loads");
+    let s = run_completed(&task, 12.0);
+    let c = s.controller.as_ref().expect("controller report");
+    assert_eq!(c["mpc"]["errors"], 0);
+    assert_eq!(c["mpc"]["fallback_plans"], 0);
+    let t = &c["tray"];
+    let at = t["targets"][0]["reached_at"].as_f64();
+    assert!(at.is_some_and(|a| a < 12.0), "{}", t["targets"]);
+    assert!(
+        t["targets"][1]["given_at"].as_f64().is_some(),
+        "{}",
+        t["targets"]
+    );
+}
+
+/// `tasks/tray_rotate.toml` (Diss. 5.7.6, re-tuned gains/tray_wall_c3_sim.toml) turns the tray
+/// back from +45 and from -45 deg against the wall, keeping it on the plate. Measured: final
+/// errors 2.8 deg (+45) and 1.3 deg (-45); over 20 perturbed trials every final error is below
+/// 4.5 deg (sweeps/tray_rotate_trials.toml). With Table 5.4 it stays at 45 deg.
+#[test]
+fn the_re_tuned_rotation_turns_the_tray_back_in_both_directions() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/tray_rotate.toml");
+    for yaw in ["0.78", "-0.78"] {
+        let ov = vec![("world.objects[0].rpy".to_owned(), format!("[0, 0, {yaw}]"))];
+        let task = load_task(&path, &ov).expect("task loads");
+        let s = run_completed(&task, 20.0);
+        let c = s.controller.as_ref().expect("controller report");
+        assert_eq!(c["mpc"]["errors"], 0);
+        let t = &c["tray"];
+        let angle = t["final_orientation_error_deg"].as_f64().unwrap();
+        let z = t["final_tray_position"][2].as_f64().unwrap();
+        eprintln!(
+            "yaw {yaw}: final angle {angle:.1} deg, position error {}",
+            t["final_position_error"]
+        );
+        assert!(angle < 10.0, "yaw {yaw}: {t}");
+        assert!(z > 0.45, "yaw {yaw}: the tray fell ({t})");
+    }
 }

@@ -124,7 +124,9 @@ def solve(p, settings):
         return r.x, r.info.status
 
     dl = [np.zeros(m) for _ in range(N)]
-    de = [np.zeros(m) for _ in range(N)]
+    # delta's gap copies start at 0 (the reference) or, with delta_gap_init, at max(0, E x0 + c).
+    de0 = np.maximum(E @ x0 + c, 0.0) if p.get("delta_gap_init") else np.zeros(m)
+    de = [de0.copy() for _ in range(N)]
     wl = [np.zeros(m) for _ in range(N)]
     we = [np.zeros(m) for _ in range(N)]
     scale, y, statuses = 1.0, None, []

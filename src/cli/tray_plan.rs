@@ -188,6 +188,7 @@ fn problem_json(lcs: &Lcs, c3: &C3, x0: &DVector<f64>) -> serde_json::Value {
         "admm_iterations": o.admm_iterations,
         "end_on_qp_step": o.end_on_qp_step,
         "scale_lcs": o.scale_lcs,
+        "delta_gap_init": o.delta_gap_init,
         "scale": c3.lcs().1,
         "projection": o.projection.name(),
     })

@@ -229,6 +229,11 @@ pub struct C3Gains {
     /// leaves λ free; `C3Options::lambda_nonnegative`). Default false.
     #[serde(default)]
     pub lambda_nonnegative: bool,
+    /// C3+ only: start each solve's ADMM with the gap copies η at the gaps of the current state
+    /// with no contact force instead of 0 (not in the tables nor the reference;
+    /// `C3Options::delta_gap_init`). Default false.
+    #[serde(default)]
+    pub delta_gap_init: bool,
     /// Gain k (1/s) of the target tray angular velocity k·(angle-axis orientation error) of
     /// Diss. 5.7.6 (the dissertation gives no value). None: the target velocity stays zero.
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -406,7 +406,7 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
     let mut seen: BTreeMap<String, usize> = BTreeMap::new();
     for (i, p) in f.parameters.iter().enumerate() {
         let at = kp!["parameters", i];
-        if let Err(e) = super::overrides::apply(&mut toml::Table::new(), &p.path, "0") {
+        if let Err(e) = super::overrides::check_path(&p.path) {
             c.value(at.join("path"), e, "a `--set` path like `world.mu`");
         }
         if let Some(j) = seen.insert(p.path.trim().to_owned(), i) {
@@ -498,13 +498,7 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
             values,
         });
     }
-    if f.parameters.is_empty() {
-        c.value(
-            kp!["parameters"],
-            "no [[parameters]]",
-            "at least one parameter to sweep",
-        );
-    }
+    // No [[parameters]]: one cell, i.e. `trials` seeded repetitions of the task (with `set`).
     let mut set = Vec::new();
     flatten("", &f.set, &mut set);
     // File references in `set` are relative to the sweep file, like `task` (a `--set` path is
@@ -519,7 +513,7 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
     }
     set.sort();
     for (k, _) in &set {
-        if let Err(e) = super::overrides::apply(&mut toml::Table::new(), k, "0") {
+        if let Err(e) = super::overrides::check_path(k) {
             c.value(kp!["set"], e, "dotted keys like `world.mu`");
         }
         if seen.contains_key(k) {

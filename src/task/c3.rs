@@ -496,6 +496,7 @@ pub fn tray_options(g: &C3Gains, projection: Projection) -> C3Options {
         rho_scale: g.rho,
         end_on_qp_step: g.end_on_qp_step,
         lambda_nonnegative: g.lambda_nonnegative,
+        delta_gap_init: g.delta_gap_init,
         projection,
         u_min: Some(DVector::from_column_slice(&g.u_min)),
         u_max: Some(DVector::from_column_slice(&g.u_max)),

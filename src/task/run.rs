@@ -733,16 +733,23 @@ pub fn simulate(
     Ok((s, sim))
 }
 
-/// Makes `out/<task>-<stamp>/` (a suffix `-2`, `-3`.. if it exists) and returns it.
+/// Makes `out/<task>-<stamp>/` (a suffix `-2`, `-3`.. if it exists) and returns it. The
+/// folder is claimed with one `create_dir` per name, so runs started in the same second by
+/// different processes get different folders (checking `exists()` first would let both take
+/// the same one and overwrite each other's files).
 pub fn make_run_dir(out: &Path, task: &str) -> std::io::Result<PathBuf> {
     std::fs::create_dir_all(out)?;
     let stamp = utc_stamp();
     let mut dir = out.join(format!("{task}-{stamp}"));
     let mut n = 2;
-    while dir.exists() {
-        dir = out.join(format!("{task}-{stamp}-{n}"));
-        n += 1;
+    loop {
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                dir = out.join(format!("{task}-{stamp}-{n}"));
+                n += 1;
+            }
+            Err(e) => return Err(e),
+        }
     }
-    std::fs::create_dir_all(&dir)?;
-    Ok(dir)
 }

@@ -67,6 +67,11 @@ pub struct C3Options {
     /// relaxation the QP step solves: without it, the Anitescu rays of one contact can take
     /// opposite signs and give a tangential force with no normal force.
     pub lambda_nonnegative: bool,
+    /// C3+ only: start the ADMM with δ's gap copies η at the gaps of x0 with no contact force,
+    /// max(0, E x0 + c), instead of 0 (not in the reference, whose δ starts at zero). With a
+    /// large w_Gη the first QP step is otherwise pulled toward closing every gap (η = 0: every
+    /// contact touching), e.g. toward setting a lifted tray back on its supports.
+    pub delta_gap_init: bool,
 }
 
 /// The solver of the QP step.
@@ -100,6 +105,7 @@ impl Default for C3Options {
             x_max: None,
             qp_backend: QpBackend::Riccati,
             lambda_nonnegative: false,
+            delta_gap_init: false,
         }
     }
 }
@@ -441,6 +447,15 @@ impl C3 {
                 d
             })
             .collect();
+        if c3plus && opts.delta_gap_init {
+            for (i, d) in delta.iter_mut().enumerate() {
+                let kn = self.lcs.knot(i);
+                let gap = &kn.E * x0 + &kn.c;
+                for j in 0..m {
+                    d[n + m + k + j] = gap[j].max(0.0);
+                }
+            }
+        }
         let mut w: Vec<DVector<f64>> = vec![DVector::zeros(nz); nn];
         let use_g_for_u = self.costs.u.iter().all(|&x| x == 0.0);
         let mut last_z: Vec<DVector<f64>> = Vec::new();
