@@ -322,8 +322,8 @@ fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() 
 /// The tasks' own, re-tuned gains (gains/tray_c3_sim.toml; docs/studies/tray/README.md): from
 /// the Table 5.1 start the plate slides the tray off its supports and reaches target 1 (within
 /// 5 cm of [0.45, 0, 0.49]), which Table 5.3 itself never does in this simulator (closest 0.25
-/// m, the start). Measured at the unperturbed start: reached at 7.2 s; over 20 perturbed trials
-/// 19 reach it, between 1.7 and 10.5 s (sweeps/tray_retrieve_trials.toml). The closed loop is
+/// m, the start). Measured at the unperturbed start: reached at 6.0 s; over 20 perturbed trials
+/// 18 reach it (sweeps/tray_retrieve_trials.toml; none completes the lift). The closed loop is
 /// sensitive to small changes (the gait of strokes differs), so a legitimate change of the
 /// plans can move this time: re-measure with the sweep then.
 #[test]

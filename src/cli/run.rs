@@ -257,6 +257,7 @@ fn print_summary(s: &Summary, quiet: bool) {
                 }
             }
             print_running(c);
+            print_tray(c);
             if let Some(w) = c
                 .get("reference_worst_torque_speed_violation")
                 .filter(|w| !w.is_null())
@@ -297,6 +298,62 @@ fn print_summary(s: &Summary, quiet: bool) {
     }
     if let Some(d) = &s.run_dir {
         println!("{d}");
+    }
+}
+
+/// The tray controller's lines (Diss. ch. 5; `controller.tray` / `controller.mpc` of
+/// `summary.json` from `task::tray`): targets reached and when, the closest approach to the
+/// first target not reached, the final tray errors and the MPC's plan rate and solve times.
+/// Prints nothing for other controllers.
+fn print_tray(c: &serde_json::Value) {
+    use serde_json::Value;
+    let (Some(t), Some(m)) = (c.get("tray"), c.get("mpc")) else {
+        return;
+    };
+    let num = |v: &Value, k: &str| v.get(k).and_then(Value::as_f64);
+    let targets = t
+        .get("targets")
+        .and_then(Value::as_array)
+        .cloned()
+        .unwrap_or_default();
+    let when: Vec<String> = targets
+        .iter()
+        .filter_map(|r| num(r, "reached_at"))
+        .map(|a| format!("{a:.1} s"))
+        .collect();
+    let reached = when.len();
+    let mut line = format!("  tray targets: {reached} of {} reached", targets.len());
+    if reached > 0 {
+        line += &format!(" (at {})", when.join(", "));
+    }
+    if let Some(d) = targets.get(reached).and_then(|r| num(r, "min_distance")) {
+        line += &format!("; target {} came within {:.0} mm", reached + 1, d * 1e3);
+    }
+    if let Some(d) = num(t, "dropped_at") {
+        line += &format!("; the tray was dropped at {d:.2} s");
+    }
+    println!("{line}");
+    if let (Some(e), Some(a)) = (
+        num(t, "final_position_error"),
+        num(t, "final_orientation_error_deg"),
+    ) {
+        println!(
+            "  tray at the end: {:.0} mm and {a:.1} deg from the current target",
+            e * 1e3
+        );
+    }
+    if let (Some(rate), Some(p50)) = (
+        num(m, "plan_rate_hz"),
+        m.get("solve_wall_ms").and_then(|w| num(w, "p50")),
+    ) {
+        let proj = m.get("projection").and_then(Value::as_str).unwrap_or("?");
+        let latency = m
+            .get("latency_model")
+            .and_then(Value::as_str)
+            .unwrap_or("?");
+        println!(
+            "  C3 ({proj}): {rate:.0} plans/s on the simulated clock (latency {latency}), solve wall time p50 {p50:.2} ms"
+        );
     }
 }
 

@@ -149,6 +149,73 @@ pub fn cylinder_vs(
             Some(c)
         }
         Shape::Box { pose: bpose, half } => {
+            let face = cylinder_box_face(shape, pose, radius, half_length)?;
+            // The support point must lie over the face: a tilted disk whose lowest point is
+            // beyond the face's edge (a tray overhanging a support's end) would otherwise be
+            // held by the face's plane where there is no box. Then the box touches the disk
+            // at the face's boundary: the closest point of the face rectangle to the support
+            // point, measured to the cylinder (negative inside it), pushing along the
+            // cylinder's surface normal there.
+            let local = bpose
+                .inverse_transform_point(&Point3::from(face.point))
+                .coords;
+            let k = (0..3)
+                .max_by(|&a, &b| {
+                    (bpose.rotation.inverse() * face.normal)[a]
+                        .abs()
+                        .total_cmp(&(bpose.rotation.inverse() * face.normal)[b].abs())
+                })
+                .unwrap_or(2);
+            let over = (0..3).all(|a| a == k || local[a].abs() <= half[a]);
+            if over {
+                return Some(face);
+            }
+            let mut q = local;
+            for a in 0..3 {
+                q[a] = if a == k {
+                    half[a] * (bpose.rotation.inverse() * face.normal)[a].signum()
+                } else {
+                    q[a].clamp(-half[a], half[a])
+                };
+            }
+            let edge = bpose * Point3::from(q);
+            let cyl = Shape::Cylinder {
+                pose: *pose,
+                radius,
+                half_length,
+            };
+            let d = sphere_vs(&cyl, &edge.coords, 0.0);
+            Some(Contact {
+                phi: d.phi,
+                normal: -d.normal,
+                point: d.point,
+            })
+        }
+        Shape::Cylinder { .. } => None,
+    }
+}
+
+/// The face of a box a cylinder is against (SAT on the box's face normals: the face with the
+/// largest separation) and the cylinder's support point measured to that face's plane.
+pub fn cylinder_box_face(
+    shape: &Shape,
+    pose: &Isometry3<f64>,
+    radius: f64,
+    half_length: f64,
+) -> Option<Contact> {
+    let support = |dir: &Vector3<f64>| -> Vector3<f64> {
+        let axis = pose.rotation * Vector3::z();
+        let along = axis.dot(dir);
+        let radial = dir - axis * along;
+        let rn = radial.norm();
+        let mut s = pose.translation.vector + axis * (half_length * along.signum());
+        if rn > 1e-12 {
+            s += radial * (radius / rn);
+        }
+        s
+    };
+    match shape {
+        Shape::Box { pose: bpose, half } => {
             // Try each face normal; keep the face with the largest separation (SAT on face
             // normals of the box), then measure the cylinder's support point to the box.
             let mut best: Option<Contact> = None;
@@ -171,7 +238,7 @@ pub fn cylinder_vs(
             }
             best
         }
-        Shape::Cylinder { .. } => None,
+        _ => None,
     }
 }
 
@@ -248,5 +315,39 @@ mod tests {
         let c = cylinder_vs(&wall, &tray, 0.2, 0.01).unwrap();
         assert!((c.phi - 0.05).abs() < 1e-12, "{}", c.phi);
         assert!((c.normal + Vector3::y()).norm() < 1e-12);
+    }
+
+    /// A tray tilted 10 deg whose lowest rim point is beyond a support's end: the face's plane
+    /// there is not the box, so the contact is at the face's edge (x = 0.1), where the tilted
+    /// disk is 2.8 cm above the face; lowered by 3.5 cm, it penetrates the edge by ~7 mm and
+    /// is pushed up along its bottom face's normal, not by the face plane at x = -0.175.
+    #[test]
+    fn tilted_cylinder_overhanging_a_box_edge_touches_the_edge() {
+        let bx = Shape::Box {
+            pose: Isometry3::translation(0.3, 0.0, -0.05),
+            half: Vector3::new(0.2, 0.2, 0.05),
+        };
+        let tilt = UnitQuaternion::from_euler_angles(0.0, -10f64.to_radians(), 0.0);
+        let (r, h) = (0.228, 0.011);
+        let above = Isometry3::from_parts(Translation3::new(0.05, 0.0, 0.03), tilt);
+        // The lowest rim point is 2 cm below the top face's plane, 7.5 cm beyond the box.
+        let sat = cylinder_box_face(&bx, &above, r, h).unwrap();
+        assert!(sat.phi < -0.015, "{}", sat.phi);
+        let c = cylinder_vs(&bx, &above, r, h).unwrap();
+        assert!(c.phi > 0.02 && c.phi < 0.035, "{}", c.phi);
+        let low = Isometry3::from_parts(Translation3::new(0.05, 0.0, -0.005), tilt);
+        let c = cylinder_vs(&bx, &low, r, h).unwrap();
+        assert!(c.phi < 0.0 && c.phi > -0.012, "{}", c.phi);
+        assert!((c.point.x - 0.1).abs() < 0.01, "{:?}", c.point);
+        // Pushed up along the disk's bottom normal (tilted 10 deg), not sideways.
+        let up = tilt * Vector3::z();
+        assert!((c.normal - up).norm() < 1e-9, "{:?}", c.normal);
+        // Over the face, nothing changes: the support point's contact.
+        let over = Isometry3::from_parts(Translation3::new(0.35, 0.0, 0.03), tilt);
+        let (a, b) = (
+            cylinder_vs(&bx, &over, r, h).unwrap(),
+            cylinder_box_face(&bx, &over, r, h).unwrap(),
+        );
+        assert_eq!(a.phi, b.phi);
     }
 }

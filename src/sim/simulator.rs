@@ -581,13 +581,13 @@ fn cylinder_patch(
         }
         Shape::Box { pose: bp, half } => {
             // The box face the cylinder is on (largest separation along a face normal).
-            let Some(sup) = geometry::cylinder_vs(shape, pose, radius, half_length) else {
+            let Some(face) = geometry::cylinder_box_face(shape, pose, radius, half_length) else {
                 return out;
             };
-            let n = sup.normal;
+            let n = face.normal;
             let along = axis.dot(&n);
             if along.abs() < flat {
-                return vec![sup];
+                return single();
             }
             let nl = bp.rotation.inverse() * n;
             let k = (0..3)

@@ -413,7 +413,11 @@ impl StepMonitor {
         if let Some(sc) = &mut self.success {
             sc.step(sim, self.floating, self.npoints);
         }
-        self.flight.step(sim, self.npoints);
+        // Flight phases are a legged robot's: a fixed-base arm's contact points losing contact
+        // (the tray plate) is not a flight.
+        if self.floating.is_some() {
+            self.flight.step(sim, self.npoints);
+        }
     }
 
     /// The longest flight and the success criteria's outcome for a run that ended so.

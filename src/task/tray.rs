@@ -107,6 +107,10 @@ impl TimedPlan {
     }
 }
 
+/// How far below its start the tray must be to count as dropped (m): 15 cm, below the
+/// supports and below the lowest plate position of both tasks' workspaces.
+const DROP_DEPTH: f64 = 0.15;
+
 /// One target of the sequence, in LCS coordinates.
 #[derive(Debug, Clone)]
 struct Target {
@@ -193,6 +197,11 @@ pub struct TrayController {
     last_t: f64,
     last_tray: Vector3<f64>,
     last_tray_quat: [f64; 4],
+    /// The tray's height at the first tick (m).
+    start_z: Option<f64>,
+    /// First time the tray was more than [`DROP_DEPTH`] below its start: dropped (off the
+    /// supports and the plate, below anything the plate reaches).
+    dropped_at: Option<f64>,
     first_error: Option<String>,
     /// A fixed end-effector trajectory instead of the MPC's (tests of the OSC alone).
     ee_override: Option<Override>,
@@ -388,6 +397,8 @@ pub fn build(
         last_t: 0.0,
         last_tray: Vector3::zeros(),
         last_tray_quat: [1.0, 0.0, 0.0, 0.0],
+        start_z: None,
+        dropped_at: None,
         first_error: None,
         ee_override: None,
         last_x0: None,
@@ -556,6 +567,10 @@ impl TrayController {
         self.lcs_state(obs, &mut x);
         let tray = Vector3::new(x[7], x[8], x[9]);
         self.last_tray = tray;
+        let z0 = *self.start_z.get_or_insert(tray.z);
+        if self.dropped_at.is_none() && tray.z < z0 - DROP_DEPTH {
+            self.dropped_at = Some(t);
+        }
         self.last_tray_quat = [x[3], x[4], x[5], x[6]];
         self.last_t = t;
         let quat = self.last_tray_quat;
@@ -728,6 +743,7 @@ impl Controller for TrayController {
                 "final_tray_position": [self.last_tray.x, self.last_tray.y, self.last_tray.z],
                 "final_position_error": pos_err,
                 "final_orientation_error_deg": angle,
+                "dropped_at": self.dropped_at,
             },
             "mpc": {
                 "projection": self.cfg.projection,
