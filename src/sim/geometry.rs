@@ -122,6 +122,24 @@ fn cylinder_distance(p: &Vector3<f64>, r: f64, h: f64) -> (f64, Vector3<f64>) {
     }
 }
 
+/// The point of a cylinder (pose, radius, half length) farthest along `dir`.
+fn cylinder_support(
+    pose: &Isometry3<f64>,
+    radius: f64,
+    half_length: f64,
+    dir: &Vector3<f64>,
+) -> Vector3<f64> {
+    let axis = pose.rotation * Vector3::z();
+    let along = axis.dot(dir);
+    let radial = dir - axis * along;
+    let rn = radial.norm();
+    let mut s = pose.translation.vector + axis * (half_length * along.signum());
+    if rn > 1e-12 {
+        s += radial * (radius / rn);
+    }
+    s
+}
+
 /// A cylinder (pose, radius, half length) against a half-space or a box face: the deepest point
 /// of the cylinder along the obstacle's normal (the support point), measured to the obstacle.
 pub fn cylinder_vs(
@@ -130,18 +148,7 @@ pub fn cylinder_vs(
     radius: f64,
     half_length: f64,
 ) -> Option<Contact> {
-    let support = |dir: &Vector3<f64>| -> Vector3<f64> {
-        // Point of the cylinder farthest along `dir`.
-        let axis = pose.rotation * Vector3::z();
-        let along = axis.dot(dir);
-        let radial = dir - axis * along;
-        let rn = radial.norm();
-        let mut s = pose.translation.vector + axis * (half_length * along.signum());
-        if rn > 1e-12 {
-            s += radial * (radius / rn);
-        }
-        s
-    };
+    let support = |dir: &Vector3<f64>| cylinder_support(pose, radius, half_length, dir);
     match shape {
         Shape::HalfSpace { n, .. } => {
             let s = support(&(-n));
@@ -203,17 +210,7 @@ pub fn cylinder_box_face(
     radius: f64,
     half_length: f64,
 ) -> Option<Contact> {
-    let support = |dir: &Vector3<f64>| -> Vector3<f64> {
-        let axis = pose.rotation * Vector3::z();
-        let along = axis.dot(dir);
-        let radial = dir - axis * along;
-        let rn = radial.norm();
-        let mut s = pose.translation.vector + axis * (half_length * along.signum());
-        if rn > 1e-12 {
-            s += radial * (radius / rn);
-        }
-        s
-    };
+    let support = |dir: &Vector3<f64>| cylinder_support(pose, radius, half_length, dir);
     match shape {
         Shape::Box { pose: bpose, half } => {
             // Try each face normal; keep the face with the largest separation (SAT on face
