@@ -80,13 +80,6 @@ pub(super) fn run(
             return ExitCode::from(2);
         }
     };
-    let lcs0 = match mpc.lcs_at(&x) {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
-    };
     let plan = match mpc.solve(&x) {
         Ok(p) => p.clone(),
         Err(e) => {
@@ -144,7 +137,15 @@ pub(super) fn run(
         "consensus_residual": s.consensus_residual,
     });
     if problem {
-        out["problem"] = problem_json(&lcs0, mpc.c3(), &x);
+        // The solver keeps the scaled LCS; the instance is written unscaled (the checker
+        // scales it itself), so the LCS at x0 is built once more here.
+        match mpc.lcs_at(&x) {
+            Ok(lcs0) => out["problem"] = problem_json(&lcs0, mpc.c3(), &x),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(2);
+            }
+        }
     }
     println!("{}", serde_json::to_string_pretty(&out).expect("json"));
     if plan.fallback {

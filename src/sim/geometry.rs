@@ -156,31 +156,24 @@ pub fn cylinder_vs(
             Some(c)
         }
         Shape::Box { pose: bpose, half } => {
-            let face = cylinder_box_face(shape, pose, radius, half_length)?;
+            let face = cylinder_box_face(bpose, half, pose, radius, half_length);
             // The support point must lie over the face: a tilted disk whose lowest point is
             // beyond the face's edge (a tray overhanging a support's end) would otherwise be
             // held by the face's plane where there is no box. Then the box touches the disk
             // at the face's boundary: the closest point of the face rectangle to the support
             // point, measured to the cylinder (negative inside it), pushing along the
             // cylinder's surface normal there.
+            let k = face.axis;
             let local = bpose
-                .inverse_transform_point(&Point3::from(face.point))
+                .inverse_transform_point(&Point3::from(face.contact.point))
                 .coords;
-            let k = (0..3)
-                .max_by(|&a, &b| {
-                    (bpose.rotation.inverse() * face.normal)[a]
-                        .abs()
-                        .total_cmp(&(bpose.rotation.inverse() * face.normal)[b].abs())
-                })
-                .unwrap_or(2);
-            let over = (0..3).all(|a| a == k || local[a].abs() <= half[a]);
-            if over {
-                return Some(face);
+            if (0..3).all(|a| a == k || local[a].abs() <= half[a]) {
+                return Some(face.contact);
             }
             let mut q = local;
             for a in 0..3 {
                 q[a] = if a == k {
-                    half[a] * (bpose.rotation.inverse() * face.normal)[a].signum()
+                    half[a] * face.sign
                 } else {
                     q[a].clamp(-half[a], half[a])
                 };
@@ -202,41 +195,48 @@ pub fn cylinder_vs(
     }
 }
 
-/// The face of a box a cylinder is against (SAT on the box's face normals: the face with the
-/// largest separation) and the cylinder's support point measured to that face's plane.
+/// The face of a box that a cylinder is against: local axis `axis`, side `sign` (±1), and the
+/// cylinder's support point measured to that face's plane (`contact`, normal = the face's).
+#[derive(Debug, Clone, Copy)]
+pub struct BoxFace {
+    /// Box-frame axis of the face normal (0, 1, 2).
+    pub axis: usize,
+    /// Side of the box along that axis (±1).
+    pub sign: f64,
+    /// The cylinder's support point against the face's plane.
+    pub contact: Contact,
+}
+
+/// The face of a box (`pose`, half sizes `half`) a cylinder is against: SAT on the box's face
+/// normals, the face with the largest separation of the cylinder's support point.
 pub fn cylinder_box_face(
-    shape: &Shape,
+    bpose: &Isometry3<f64>,
+    half: &Vector3<f64>,
     pose: &Isometry3<f64>,
     radius: f64,
     half_length: f64,
-) -> Option<Contact> {
-    let support = |dir: &Vector3<f64>| cylinder_support(pose, radius, half_length, dir);
-    match shape {
-        Shape::Box { pose: bpose, half } => {
-            // Try each face normal; keep the face with the largest separation (SAT on face
-            // normals of the box), then measure the cylinder's support point to the box.
-            let mut best: Option<Contact> = None;
-            for k in 0..3 {
-                for sgn in [-1.0, 1.0] {
-                    let mut nl = Vector3::zeros();
-                    nl[k] = sgn;
-                    let n = bpose.rotation * nl;
-                    let s = support(&(-n));
-                    let face_p = bpose.translation.vector + n * half[k];
-                    let sep = n.dot(&(s - face_p));
-                    if best.is_none_or(|b| sep > b.phi) {
-                        best = Some(Contact {
-                            phi: sep,
-                            normal: n,
-                            point: s - n * (sep * 0.5),
-                        });
-                    }
-                }
+) -> BoxFace {
+    let mut best: Option<BoxFace> = None;
+    for k in 0..3 {
+        for sgn in [-1.0, 1.0] {
+            let n = bpose.rotation * Vector3::ith(k, sgn);
+            let s = cylinder_support(pose, radius, half_length, &(-n));
+            let face_p = bpose.translation.vector + n * half[k];
+            let sep = n.dot(&(s - face_p));
+            if best.is_none_or(|b| sep > b.contact.phi) {
+                best = Some(BoxFace {
+                    axis: k,
+                    sign: sgn,
+                    contact: Contact {
+                        phi: sep,
+                        normal: n,
+                        point: s - n * (sep * 0.5),
+                    },
+                });
             }
-            best
         }
-        _ => None,
     }
+    best.expect("a box has faces")
 }
 
 #[cfg(test)]
@@ -320,15 +320,16 @@ mod tests {
     /// is pushed up along its bottom face's normal, not by the face plane at x = -0.175.
     #[test]
     fn tilted_cylinder_overhanging_a_box_edge_touches_the_edge() {
-        let bx = Shape::Box {
-            pose: Isometry3::translation(0.3, 0.0, -0.05),
-            half: Vector3::new(0.2, 0.2, 0.05),
-        };
+        let (bpose, half) = (
+            Isometry3::translation(0.3, 0.0, -0.05),
+            Vector3::new(0.2, 0.2, 0.05),
+        );
+        let bx = Shape::Box { pose: bpose, half };
         let tilt = UnitQuaternion::from_euler_angles(0.0, -10f64.to_radians(), 0.0);
         let (r, h) = (0.228, 0.011);
         let above = Isometry3::from_parts(Translation3::new(0.05, 0.0, 0.03), tilt);
         // The lowest rim point is 2 cm below the top face's plane, 7.5 cm beyond the box.
-        let sat = cylinder_box_face(&bx, &above, r, h).unwrap();
+        let sat = cylinder_box_face(&bpose, &half, &above, r, h).contact;
         assert!(sat.phi < -0.015, "{}", sat.phi);
         let c = cylinder_vs(&bx, &above, r, h).unwrap();
         assert!(c.phi > 0.02 && c.phi < 0.035, "{}", c.phi);
@@ -343,7 +344,7 @@ mod tests {
         let over = Isometry3::from_parts(Translation3::new(0.35, 0.0, 0.03), tilt);
         let (a, b) = (
             cylinder_vs(&bx, &over, r, h).unwrap(),
-            cylinder_box_face(&bx, &over, r, h).unwrap(),
+            cylinder_box_face(&bpose, &half, &over, r, h).contact,
         );
         assert_eq!(a.phi, b.phi);
     }

@@ -581,18 +581,13 @@ fn cylinder_patch(
         }
         Shape::Box { pose: bp, half } => {
             // The box face the cylinder is on (largest separation along a face normal).
-            let Some(face) = geometry::cylinder_box_face(shape, pose, radius, half_length) else {
-                return out;
-            };
-            let n = face.normal;
+            let face = geometry::cylinder_box_face(bp, half, pose, radius, half_length);
+            let n = face.contact.normal;
             let along = axis.dot(&n);
             if along.abs() < flat {
                 return single();
             }
-            let nl = bp.rotation.inverse() * n;
-            let k = (0..3)
-                .max_by(|&a, &b| nl[a].abs().total_cmp(&nl[b].abs()))
-                .unwrap_or(2);
+            let k = face.axis;
             let (i, j) = ((k + 1) % 3, (k + 2) % 3);
             let face_c = bp.translation.vector + n * half[k];
             let ei = bp.rotation * Vector3::ith(i, 1.0);

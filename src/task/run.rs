@@ -342,7 +342,9 @@ pub(crate) struct StepMonitor {
     now: Vec<bool>,
     forces: Vec<(BodyPoint, Vector3<f64>)>,
     success: Option<SuccessCheck>,
-    flight: FlightTracker,
+    /// Flight phases, tracked for a floating-base (legged) robot only: a fixed-base arm's
+    /// contact points losing contact (the tray plate) is not a flight.
+    flight: Option<FlightTracker>,
     floating: Option<usize>,
     npoints: usize,
 }
@@ -370,16 +372,17 @@ impl StepMonitor {
             .as_ref()
             .map(|c| SuccessCheck::new(c, &task.robot))
             .transpose()?;
+        let floating = world.model.bodies[..robot_bodies]
+            .iter()
+            .position(|b| b.joint == JointKind::Floating);
         Ok(Self {
             active: vec![false; pushes.len()],
             now: vec![false; pushes.len()],
             forces: Vec::with_capacity(pushes.len()),
             pushes,
             success,
-            flight: FlightTracker::default(),
-            floating: world.model.bodies[..robot_bodies]
-                .iter()
-                .position(|b| b.joint == JointKind::Floating),
+            flight: floating.is_some().then(FlightTracker::default),
+            floating,
             npoints: task.robot.contacts.len(),
         })
     }
@@ -413,17 +416,15 @@ impl StepMonitor {
         if let Some(sc) = &mut self.success {
             sc.step(sim, self.floating, self.npoints);
         }
-        // Flight phases are a legged robot's: a fixed-base arm's contact points losing contact
-        // (the tray plate) is not a flight.
-        if self.floating.is_some() {
-            self.flight.step(sim, self.npoints);
+        if let Some(f) = &mut self.flight {
+            f.step(sim, self.npoints);
         }
     }
 
     /// The longest flight and the success criteria's outcome for a run that ended so.
     pub(crate) fn finish(self, ending: Ending) -> (Option<FlightSummary>, Option<SuccessSummary>) {
         (
-            self.flight.report(),
+            self.flight.and_then(|f| f.report()),
             self.success.map(|sc| sc.report(ending)),
         )
     }
@@ -472,14 +473,14 @@ fn perturb_initial_state(
         let iq = b.q_idx;
         q[iq + 4] += n.object_xy * gauss();
         q[iq + 5] += n.object_xy * gauss();
-        // q_new = q_z(yaw) ⊗ q (world-frame rotation), quaternions [w, x, y, z].
-        let half = 0.5 * n.object_yaw * gauss();
-        let (c, s) = (half.cos(), half.sin());
-        let (w, x, y, z) = (q[iq], q[iq + 1], q[iq + 2], q[iq + 3]);
-        q[iq] = c * w - s * z;
-        q[iq + 1] = c * x - s * y;
-        q[iq + 2] = c * y + s * x;
-        q[iq + 3] = c * z + s * w;
+        // A rotation about the world z axis applied before the object's own ([w, x, y, z]).
+        let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), n.object_yaw * gauss());
+        let rotated =
+            yaw.quaternion() * nalgebra::Quaternion::new(q[iq], q[iq + 1], q[iq + 2], q[iq + 3]);
+        q[iq] = rotated.w;
+        q[iq + 1] = rotated.i;
+        q[iq + 2] = rotated.j;
+        q[iq + 3] = rotated.k;
     }
 }
 
