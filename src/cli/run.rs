@@ -314,8 +314,7 @@ fn print_tray(c: &serde_json::Value) {
     let targets = t
         .get("targets")
         .and_then(Value::as_array)
-        .cloned()
-        .unwrap_or_default();
+        .map_or(&[][..], Vec::as_slice);
     let when: Vec<String> = targets
         .iter()
         .filter_map(|r| num(r, "reached_at"))
