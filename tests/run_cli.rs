@@ -99,6 +99,58 @@ fn run_writes_a_reproducible_folder_with_a_readable_log() {
     assert!(last["v"]["knee_leftdot"].is_number());
 }
 
+/// A contact not touching anything logs its gap to the nearest shape (not the values of its last
+/// contact, nor zeros): in the 5 cm drop every toe starts about 5 cm above the ground, the gap
+/// closes monotonically in free fall and is within a few mm of zero at the first force.
+#[test]
+fn inactive_contacts_log_the_gap_to_the_ground() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = run_drop(tmp.path());
+    let msgs = ctl::log::read_messages(dir.join("run.mcap"), "/contacts").unwrap();
+    let first = msgs[0].value["contacts"].as_array().unwrap();
+    // The pelvis and knee points (falls) stay well above the ground.
+    for c in first
+        .iter()
+        .filter(|c| !c["name"].as_str().unwrap().starts_with("toe_"))
+    {
+        assert!(c["distance"].as_f64().unwrap() > 0.3, "{c}");
+    }
+    let toes: Vec<usize> = (0..first.len())
+        .filter(|&k| first[k]["name"].as_str().unwrap().starts_with("toe_"))
+        .collect();
+    assert_eq!(toes.len(), 4, "four toe points");
+    for k in toes {
+        let name = first[k]["name"].as_str().unwrap().to_string();
+        let mut last = f64::INFINITY;
+        let mut touched = false;
+        for (i, m) in msgs.iter().enumerate() {
+            let c = &m.value["contacts"][k];
+            let d = c["distance"].as_f64().unwrap();
+            if c["active"].as_bool().unwrap() {
+                assert!(last < 0.004, "{name}: gap {last} m before its first force");
+                touched = true;
+                break;
+            }
+            if i == 0 {
+                assert!(
+                    d > 0.03 && d < 0.06,
+                    "{name}: starts {d} m above the ground"
+                );
+            }
+            assert!(
+                d <= last + 1e-9,
+                "{name}: the gap grows in free fall ({last} -> {d})"
+            );
+            assert!(
+                (c["normal"]["z"].as_f64().unwrap() - 1.0).abs() < 1e-9,
+                "{c}"
+            );
+            last = d;
+        }
+        assert!(touched, "{name} lands within 0.25 s");
+    }
+}
+
 #[test]
 fn same_task_and_seed_give_a_bit_identical_log() {
     let tmp = tempfile::tempdir().unwrap();

@@ -422,6 +422,10 @@ pub struct ContactSample {
     /// Force on the robot at the contact point (N), normal plus friction.
     pub force: Vector3<f64>,
     /// Signed distance along the normal (m); negative is penetration.
+    ///
+    /// For an active contact `position`, `normal` and `distance` are the contact's at the start
+    /// of the step. For an inactive one they are the point's nearest shape's (its surface
+    /// point, the normal from that shape and the gap), so a plotted gap closes to the touchdown.
     pub distance: f64,
 }
 

@@ -226,6 +226,23 @@ impl Simulator {
         &self.contacts
     }
 
+    /// The nearest shape to contact point `point` (index into `world().points`) at the state
+    /// of the start of the last step: signed distance from the sphere's surface, normal into
+    /// the point, and the contact point on the sphere. `None` when there is nothing to touch.
+    pub fn nearest(&self, point: usize) -> Option<geometry::Contact> {
+        let p = &self.world.points[point];
+        let c = p.point.position(&self.data);
+        point_shapes(&self.world, &self.data)
+            .map(|(_, shape)| {
+                let g = geometry::sphere_vs(&shape, &c, p.radius);
+                geometry::Contact {
+                    point: c - g.normal * p.radius,
+                    ..g
+                }
+            })
+            .min_by(|a, b| a.phi.total_cmp(&b.phi))
+    }
+
     /// Torques applied in the last step (after delay and saturation), per actuator.
     pub fn applied_torques(&self) -> &[f64] {
         &self.applied
@@ -260,32 +277,12 @@ impl Simulator {
         for (pi, p) in w.points.iter().enumerate() {
             let c = p.point.position(d);
             let vel = p.point.velocity(d);
-            for (oi, o) in w.obstacles.iter().enumerate() {
-                let g = geometry::sphere_vs(&o.shape, &c, p.radius);
-                if g.phi < margin(vel.dot(&g.normal)) {
-                    candidates.push(Candidate {
-                        source: pi,
-                        target: oi,
-                        position: c - g.normal * p.radius,
-                        normal: g.normal,
-                        frame: tangent_frame(&g.normal),
-                        rows: 3,
-                        phi: g.phi,
-                    });
-                }
-            }
-            for (ci, cyl) in w.cylinders.iter().enumerate() {
-                let pose = body_pose(d, cyl.body) * cyl.pose;
-                let shape = Shape::Cylinder {
-                    pose,
-                    radius: cyl.radius,
-                    half_length: cyl.half_length,
-                };
+            for (target, shape) in point_shapes(w, d) {
                 let g = geometry::sphere_vs(&shape, &c, p.radius);
                 if g.phi < margin(vel.dot(&g.normal)) {
                     candidates.push(Candidate {
                         source: pi,
-                        target: w.obstacles.len() + ci,
+                        target,
                         position: c - g.normal * p.radius,
                         normal: g.normal,
                         frame: tangent_frame(&g.normal),
@@ -528,6 +525,21 @@ impl Simulator {
         self.t += dt;
         self.steps += 1;
     }
+}
+
+/// The shapes a contact point can touch at the kinematics `d`, each with its candidate target
+/// index: the static obstacles, then the body cylinders (index `obstacles.len() + k`).
+fn point_shapes<'a>(w: &'a World, d: &'a Data) -> impl Iterator<Item = (usize, Shape)> + 'a {
+    let cylinders = w.cylinders.iter().map(|cyl| Shape::Cylinder {
+        pose: body_pose(d, cyl.body) * cyl.pose,
+        radius: cyl.radius,
+        half_length: cyl.half_length,
+    });
+    w.obstacles
+        .iter()
+        .map(|o| o.shape)
+        .chain(cylinders)
+        .enumerate()
 }
 
 fn body_pose(d: &Data, body: usize) -> Isometry3<f64> {

@@ -186,9 +186,15 @@ impl RunLogger {
         rec.write(&self.cmd, t, commanded)?;
         rec.write(&self.applied, t, sim.applied_torques())?;
         let w = sim.world();
-        for s in &mut self.samples {
+        // Points not in contact report their nearest shape, not their last contact.
+        for (i, s) in self.samples.iter_mut().enumerate() {
             s.active = false;
             s.force = Vector3::zeros();
+            if let Some(g) = sim.nearest(i) {
+                s.position = g.point;
+                s.normal = g.normal;
+                s.distance = g.phi;
+            }
         }
         for c in sim.contacts() {
             if let Some(s) = self.samples.get_mut(c.source) {
