@@ -69,6 +69,25 @@ fn tray_costs_are_table_5_3_index_for_index() {
     };
     block(&costs.g, 0.1, 10.0, 0.1);
     block(&costs.u, 0.1, 10.0, 3.0);
+    // dairlib's velocity weight (w_g.v, w_u.v) replaces w_Gx on the 9 velocities only.
+    let mut gv = g.clone();
+    gv.w_g.v = Some(0.01);
+    gv.w_u.v = Some(0.02);
+    let cv = tray_costs(
+        &gv,
+        Projection::Miqp { big_m: 1000.0 },
+        28,
+        retrieval_target(),
+    );
+    for (d, v) in [(&cv.g, 0.01), (&cv.u, 0.02)] {
+        assert!(
+            d.rows(0, 10).iter().all(|&w| w == 0.1),
+            "positions keep w_x"
+        );
+        assert!(d.rows(10, 9).iter().all(|&w| w == v), "velocities");
+    }
+    assert_eq!(cv.g.rows(19, 31), costs.g.rows(19, 31), "λ and u unchanged");
+    assert_eq!(cv.u.rows(19, 31), costs.u.rows(19, 31), "λ and u unchanged");
     // C3+ adds the η block (weight of λ).
     let c = tray_costs(&g, Projection::C3Plus, 28, retrieval_target());
     assert_eq!(c.g.len(), 78);

@@ -349,8 +349,15 @@ impl ScaledDiag {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BlockWeights {
-    /// State block weight (w_Gx / w_Ux), >= 0.
+    /// State block weight (w_Gx / w_Ux), >= 0: on the positions, and on the velocities unless
+    /// `v` is given.
     pub x: f64,
+    /// Weight on the velocity part of the state block, >= 0; default `x`. Not in Tables
+    /// 5.3/5.4: dairlib's yamls weight the velocities 0.1 x (g_x / u_x: 1 on q, 0.1 on v;
+    /// shared/design/c3.md 4.2). Only the MIQP and QP projections use the state block (C3+
+    /// ignores it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub v: Option<f64>,
     /// Contact-force block weight (w_Gλ / w_Uλ), >= 0.
     pub lambda: f64,
     /// Input block weight (w_Gu / w_Uu), >= 0.
@@ -706,6 +713,9 @@ fn check_c3(g: &C3Gains, c: &mut Checker) {
     }
     for (key, w) in [("w_g", &g.w_g), ("w_u", &g.w_u)] {
         c.non_negative(p.join(key).join("x"), w.x);
+        if let Some(v) = w.v {
+            c.non_negative(p.join(key).join("v"), v);
+        }
         c.non_negative(p.join(key).join("lambda"), w.lambda);
         c.non_negative(p.join(key).join("u"), w.u);
         if let Some(eta) = w.eta {

@@ -441,8 +441,9 @@ pub fn tray_model(g: &C3Gains) -> Result<TrayModel, TaskError> {
 }
 
 /// The costs of Diss. Tables 5.3/5.4 for `m` complementarity pairs: Q = blkdiag(Q_q, Q_v) at
-/// every knot 0..N (Q_f = Q), R, G = blkdiag(w_Gx I, w_Gλ I, w_Gu I) and U likewise (C3+ adds
-/// the η block, weight `eta`, default the λ weight), targets `x_des`.
+/// every knot 0..N (Q_f = Q), R, G = blkdiag(w_Gx I, w_Gv I, w_Gλ I, w_Gu I) and U likewise
+/// (w_Gv the velocity weight `v`, default w_Gx; C3+ adds the η block, weight `eta`, default the
+/// λ weight), targets `x_des`.
 pub fn tray_costs(g: &C3Gains, projection: Projection, m: usize, x_des: DVector<f64>) -> C3Costs {
     let qd: Vec<f64> = g
         .q_q
@@ -450,12 +451,13 @@ pub fn tray_costs(g: &C3Gains, projection: Projection, m: usize, x_des: DVector<
         .into_iter()
         .chain(g.q_v.effective())
         .collect();
-    let n = qd.len();
+    let (nq, nv) = (g.q_q.diag.len(), g.q_v.diag.len());
     let k = g.r.diag.len();
     let q = DMatrix::from_diagonal(&DVector::from_vec(qd));
     let r = DMatrix::from_diagonal(&DVector::from_vec(g.r.effective()));
     let blocks = |w: &BlockWeights| {
-        let mut d: Vec<f64> = std::iter::repeat_n(w.x, n)
+        let mut d: Vec<f64> = std::iter::repeat_n(w.x, nq)
+            .chain(std::iter::repeat_n(w.v.unwrap_or(w.x), nv))
             .chain(std::iter::repeat_n(w.lambda, m))
             .chain(std::iter::repeat_n(w.u, k))
             .collect();
