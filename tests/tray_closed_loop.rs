@@ -322,9 +322,9 @@ fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() 
 /// The tasks' own, re-tuned gains (gains/tray_c3_sim.toml; docs/studies/tray/README.md): from
 /// the Table 5.1 start the plate slides the tray off its supports and reaches target 1 (within
 /// 5 cm of [0.45, 0, 0.49]), which Table 5.3 itself never does in this simulator (closest 0.25
-/// m, the start). Measured at the unperturbed start: reached at 6.0 s (but not held for the
-/// 0.5 s idle time); over 20 perturbed trials 18 reach it and 4 hold it (then the lift fails;
-/// sweeps/tray_retrieve_trials.toml). The closed loop is
+/// m, the start). Measured at the unperturbed start: reached at 2.9 s (held later; the lift then
+/// stalls 74 mm below target 2); over 50 perturbed trials of the sweeps 37 reach it and 27 hold
+/// it (sweeps/tray_retrieve_*.toml, docs/studies/tray/README.md). The closed loop is
 /// sensitive to small changes (the gait of strokes differs), so a legitimate change of the
 /// plans can move this time: re-measure with the sweep then.
 #[test]
