@@ -458,7 +458,6 @@ impl C3 {
         }
         let mut w: Vec<DVector<f64>> = vec![DVector::zeros(nz); nn];
         let use_g_for_u = self.costs.u.iter().all(|&x| x == 0.0);
-        let mut last_z: Vec<DVector<f64>> = Vec::new();
         for it in 0..opts.admm_iterations {
             let t: Vec<DVector<f64>> = delta.iter().zip(&w).map(|(d, w)| d - w).collect();
             let t0 = Instant::now();
@@ -483,9 +482,7 @@ impl C3 {
             self.stats.consensus_residual = res;
             g *= opts.rho_scale;
             self.stats.admm_iterations += 1;
-            last_z = out.z;
         }
-        let _ = last_z;
         let t: Vec<DVector<f64>> = if c3plus {
             delta.clone()
         } else {
