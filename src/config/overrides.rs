@@ -105,13 +105,13 @@ pub(crate) fn parse_value(text: &str) -> Value {
     }
 }
 
-/// Sets `key` (dotted path) to `value` (TOML text) in `table`. Returns the resolved path.
 /// Checks the syntax of a `--set` key path (whether it fits a task is checked when it is
 /// applied to one): bare or quoted keys separated by dots, array indices like `[0]`.
 pub(crate) fn check_path(key: &str) -> Result<(), String> {
     parse_key_path(key).map(|_| ())
 }
 
+/// Sets `key` (dotted path) to `value` (TOML text) in `table`. Returns the resolved path.
 pub(crate) fn apply(table: &mut Table, key: &str, value: &str) -> Result<KeyPath, String> {
     let segs = parse_key_path(key)?;
     let new = parse_value(value);

@@ -186,15 +186,9 @@ impl RunLogger {
         rec.write(&self.cmd, t, commanded)?;
         rec.write(&self.applied, t, sim.applied_torques())?;
         let w = sim.world();
-        // Points not in contact report their nearest shape, not their last contact.
-        for (i, s) in self.samples.iter_mut().enumerate() {
+        for s in &mut self.samples {
             s.active = false;
             s.force = Vector3::zeros();
-            if let Some(g) = sim.nearest(i) {
-                s.position = g.point;
-                s.normal = g.normal;
-                s.distance = g.phi;
-            }
         }
         for c in sim.contacts() {
             if let Some(s) = self.samples.get_mut(c.source) {
@@ -203,6 +197,18 @@ impl RunLogger {
                 s.position = c.position;
                 s.normal = c.normal;
                 s.distance = c.phi;
+            }
+        }
+        // Points not in contact report their nearest shape, not their last contact (the
+        // query only for them: an active point's values are its contact's).
+        for (i, s) in self.samples.iter_mut().enumerate() {
+            if s.active {
+                continue;
+            }
+            if let Some(g) = sim.nearest(i) {
+                s.position = g.point;
+                s.normal = g.normal;
+                s.distance = g.phi;
             }
         }
         rec.write(&self.contacts, t, &self.samples)?;
