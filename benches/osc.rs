@@ -124,7 +124,7 @@ fn panda(c: &mut Criterion) {
             v[0] = 1e-3 * ((k % 100) as f64 - 50.0);
             osc.update(&q, &v, &input);
             osc.build(&v, &input);
-            let x = solver.solve(&osc.qp).expect("solved");
+            let x = solver.solve(&mut osc.qp).expect("solved");
             black_box(osc.read_solution(x.as_slice(), &input)[0]);
         })
     });

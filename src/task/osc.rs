@@ -409,7 +409,7 @@ pub(crate) fn solve_to_plant(
     to_plant: &[Option<usize>],
     u: &mut [f64],
 ) -> bool {
-    match qp.solve(&osc.qp) {
+    match qp.solve(&mut osc.qp) {
         Ok(x) => {
             osc.read_solution(x.as_slice(), input);
             torques_to_plant(osc, to_plant, u);

@@ -651,7 +651,7 @@ impl TrayController {
                 a.a_eq[(r, n + c)] = j[(c, r)];
             }
         }
-        match self.qp.solve(&self.aug) {
+        match self.qp.solve(&mut self.aug) {
             Ok(x) => {
                 let lam = Vector3::new(x[n], x[n + 1], x[n + 2]);
                 self.force_err_sq += (lam - lambda_ee).norm_squared();

@@ -143,6 +143,30 @@ impl DenseQp {
         self.u.fill(f64::INFINITY);
     }
 
+    /// Exchanges the problem's storage with the given buffers, without copying: a caller that
+    /// assembles a QP into its own buffers every tick lends them to the solver this way and
+    /// takes them back after the solve (`OscQpSolver`). The shapes are whatever the buffers
+    /// have; they must agree with each other before the problem is solved.
+    #[allow(clippy::too_many_arguments)]
+    pub fn swap_storage(
+        &mut self,
+        P: &mut DMatrix<f64>,
+        q: &mut DVector<f64>,
+        A_eq: &mut DMatrix<f64>,
+        b_eq: &mut DVector<f64>,
+        A_in: &mut DMatrix<f64>,
+        l: &mut DVector<f64>,
+        u: &mut DVector<f64>,
+    ) {
+        std::mem::swap(&mut self.P, P);
+        std::mem::swap(&mut self.q, q);
+        std::mem::swap(&mut self.A_eq, A_eq);
+        std::mem::swap(&mut self.b_eq, b_eq);
+        std::mem::swap(&mut self.A_in, A_in);
+        std::mem::swap(&mut self.l, l);
+        std::mem::swap(&mut self.u, u);
+    }
+
     /// (n, m_eq, m_in).
     pub fn shape(&self) -> (usize, usize, usize) {
         (self.q.len(), self.b_eq.len(), self.l.len())
