@@ -167,3 +167,27 @@ fn object_noise_shifts_the_tray_start_by_seed() {
         ]) < 1e-4
     );
 }
+
+/// Dropped 17 deg tilted (far side down) from 6 mm above the supports, the tray lands on the
+/// rim points that cross over the bars, tips level and rests on the support tops. Before the
+/// rim-crossing contact (`sim::geometry::cylinder_vs`) the bars touched it only at their near
+/// ends, and it came to rest tilted, 2.3 cm low, its far half 7 cm inside the bars.
+#[test]
+fn tray_dropped_tilted_onto_its_supports_lands_on_its_rim_and_rests_level() {
+    let s = run(
+        &[
+            ("world.objects[0].xyz", "[0.66, 0.0, 0.546]".into()),
+            ("world.objects[0].rpy", "[0.0, 0.3, 0.0]".into()),
+        ],
+        1.0,
+    );
+    let tray = object(&s, "tray");
+    eprintln!(
+        "tilted drop: {tray:?}, penetration {:.2e} m",
+        s.max_penetration
+    );
+    assert!((tray.final_position[2] - START[2]).abs() < 1e-3, "{tray:?}");
+    assert!((tray.final_position[0] - 0.66).abs() < 0.01, "{tray:?}");
+    // Landing from 6 mm at the rim, the deepest overlap stays at the millimetre scale.
+    assert!(s.max_penetration < 3e-3, "{}", s.max_penetration);
+}

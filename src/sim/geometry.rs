@@ -158,17 +158,21 @@ pub fn cylinder_vs(
         Shape::Box { pose: bpose, half } => {
             let face = cylinder_box_face(bpose, half, pose, radius, half_length);
             // The support point must lie over the face: a tilted disk whose lowest point is
-            // beyond the face's edge (a tray overhanging a support's end) would otherwise be
-            // held by the face's plane where there is no box. Then the box touches the disk
-            // at the face's boundary: the closest point of the face rectangle to the support
-            // point, measured to the cylinder (negative inside it), pushing along the
-            // cylinder's surface normal there.
+            // beyond the face's edge (a tray overhanging a support's end, or tilted over a
+            // narrow bar) would otherwise be held by the face's plane where there is no box.
+            // Then the box touches the disk at the deepest end-disk point over the face
+            // (`deepest_over_face`); if no part of a disk is over it, at the closest point of
+            // the face rectangle to the support point, measured to the cylinder, pushing
+            // along the cylinder's surface normal there.
             let k = face.axis;
             let local = bpose
                 .inverse_transform_point(&Point3::from(face.contact.point))
                 .coords;
             if (0..3).all(|a| a == k || local[a].abs() <= half[a]) {
                 return Some(face.contact);
+            }
+            if let Some(c) = deepest_over_face(&face, bpose, half, pose, radius, half_length) {
+                return Some(c);
             }
             let mut q = local;
             for a in 0..3 {
@@ -193,6 +197,119 @@ pub fn cylinder_vs(
         }
         Shape::Cylinder { .. } => None,
     }
+}
+
+/// The deepest point of a cylinder's end disks that lies over a box face (inside the prism the
+/// face rectangle sweeps along its normal), for a cylinder whose support point is beyond the
+/// face. Such a disk (a tilted tray over a narrow support bar) touches the face where its rim
+/// crosses over it, not at the face point nearest the support point, which can lie outside the
+/// disk and leave the disk free to sink through the bar.
+///
+/// A linear height over (disk ∩ parallelogram) is least at the disk's extreme point, at a
+/// parallelogram vertex inside the disk, or where an edge crosses the rim; all are evaluated
+/// for both end disks. A rim point over the face pushes along the face normal; a face corner
+/// inside the disk pushes along the cylinder's surface normal there (a box corner under the
+/// tray's bottom face). `None` when no part of an end disk lies over the face.
+fn deepest_over_face(
+    face: &BoxFace,
+    bpose: &Isometry3<f64>,
+    half: &Vector3<f64>,
+    pose: &Isometry3<f64>,
+    radius: f64,
+    half_length: f64,
+) -> Option<Contact> {
+    let k = face.axis;
+    let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+    let n = face.contact.normal;
+    let face_c = bpose.translation.vector + n * half[k];
+    let ei = bpose.rotation * Vector3::ith(i, 1.0);
+    let ej = bpose.rotation * Vector3::ith(j, 1.0);
+    let (hx, hy) = (half[i], half[j]);
+    let axis = pose.rotation * Vector3::z();
+    let u = pose.rotation * Vector3::x();
+    let w = axis.cross(&u);
+    // In a disk's coordinates (a, b): face coordinates s = m (a, b) + s0, height along n
+    // z = g·(a, b) + z0.
+    let m = nalgebra::Matrix2::new(ei.dot(&u), ei.dot(&w), ej.dot(&u), ej.dot(&w));
+    let g = nalgebra::Vector2::new(n.dot(&u), n.dot(&w));
+    let tol = 1e-12;
+    let r2 = radius * radius;
+    let over = |s: &nalgebra::Vector2<f64>| s.x.abs() <= hx + tol && s.y.abs() <= hy + tol;
+    // (height, point on the disk, face corner it lies over if any)
+    let mut best: Option<(f64, Vector3<f64>, Option<Vector3<f64>>)> = None;
+    for side in [-1.0, 1.0] {
+        let c = pose.translation.vector + axis * (half_length * side);
+        let d = c - face_c;
+        let s0 = nalgebra::Vector2::new(d.dot(&ei), d.dot(&ej));
+        let z0 = d.dot(&n);
+        let mut consider = |ab: nalgebra::Vector2<f64>, corner: Option<Vector3<f64>>| {
+            let z = g.dot(&ab) + z0;
+            if best.is_none_or(|b| z < b.0) {
+                best = Some((z, c + u * ab.x + w * ab.y, corner));
+            }
+        };
+        // The disk's extreme point along −n.
+        if g.norm() > tol {
+            let ab = -g * (radius / g.norm());
+            if over(&(m * ab + s0)) {
+                consider(ab, None);
+            }
+        }
+        // Face corners inside the disk.
+        if let Some(mi) = m.try_inverse() {
+            for (sx, sy) in [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)] {
+                let ab = mi * (nalgebra::Vector2::new(sx, sy) - s0);
+                if ab.norm_squared() <= r2 {
+                    consider(ab, Some(face_c + ei * sx + ej * sy));
+                }
+            }
+        }
+        // Face edges crossing the rim: row `r` of m (a, b) + s0 = ±limit.
+        for (row, limit, other, olimit) in [(0, hx, 1, hy), (1, hy, 0, hx)] {
+            let coef = nalgebra::Vector2::new(m[(row, 0)], m[(row, 1)]);
+            let cn = coef.norm();
+            if cn <= tol {
+                continue;
+            }
+            for sgn in [-1.0, 1.0] {
+                let dist = (sgn * limit - s0[row]) / cn;
+                if dist.abs() > radius {
+                    continue;
+                }
+                let foot = coef * (dist / cn);
+                let along = nalgebra::Vector2::new(-coef.y, coef.x) / cn;
+                let chord = (r2 - dist * dist).max(0.0).sqrt();
+                for t in [-chord, chord] {
+                    let ab = foot + along * t;
+                    let s = m * ab + s0;
+                    if s[other].abs() <= olimit + tol {
+                        consider(ab, None);
+                    }
+                }
+            }
+        }
+    }
+    let (z, p, corner) = best?;
+    Some(match corner {
+        None => Contact {
+            phi: z,
+            normal: n,
+            point: p - n * (z * 0.5),
+        },
+        Some(v) => {
+            let cyl = Shape::Cylinder {
+                pose: *pose,
+                radius,
+                half_length,
+            };
+            let d = sphere_vs(&cyl, &v, 0.0);
+            Contact {
+                phi: d.phi,
+                normal: -d.normal,
+                point: d.point,
+            }
+        }
+    })
 }
 
 /// The face of a box that a cylinder is against: local axis `axis`, side `sign` (±1), and the
@@ -347,5 +464,37 @@ mod tests {
             cylinder_box_face(&bpose, &half, &over, r, h).contact,
         );
         assert_eq!(a.phi, b.phi);
+    }
+
+    /// A tray tilted 17 deg (far side down) over a narrow support bar: its lowest point (the
+    /// rim at y = 0) lies beside the bar, so the bar touches the rim where it crosses over the
+    /// bar's inner edge y = 0.14, pushing along the bar's top normal. The face point nearest
+    /// the lowest point is outside the disk; taking it left the tray free to sink 7 cm into
+    /// the bar.
+    #[test]
+    fn tilted_cylinder_over_a_narrow_bar_touches_where_its_rim_crosses_it() {
+        let (bpose, half) = (
+            Isometry3::translation(0.8, 0.15, 0.455),
+            Vector3::new(0.2, 0.01, 0.024),
+        );
+        let bar = Shape::Box { pose: bpose, half };
+        let (r, h, pitch) = (0.228, 0.011, 0.3f64);
+        let bx = (r * r - 0.14f64 * 0.14).sqrt();
+        // The rim point over the bar's inner edge, 2 mm into the top face z = 0.479.
+        let zc = 0.479 - 0.002 + pitch.sin() * bx + pitch.cos() * h;
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.66, 0.0, zc),
+            UnitQuaternion::from_euler_angles(0.0, pitch, 0.0),
+        );
+        let rim = pose * Point3::new(bx, 0.14, -h);
+        assert!((rim.z - 0.477).abs() < 1e-12 && rim.x > 0.6 && rim.x < 1.0);
+        let c = cylinder_vs(&bar, &pose, r, h).unwrap();
+        assert!((c.phi + 0.002).abs() < 1e-9, "{}", c.phi);
+        assert!((c.normal - Vector3::z()).norm() < 1e-12, "{:?}", c.normal);
+        assert!((c.point - (rim.coords + Vector3::z() * 0.001)).norm() < 1e-9);
+        // Raised 1 cm: separated by 8 mm, still measured at the crossing.
+        let up = Isometry3::from_parts(Translation3::new(0.66, 0.0, zc + 0.01), pose.rotation);
+        let c = cylinder_vs(&bar, &up, r, h).unwrap();
+        assert!((c.phi - 0.008).abs() < 1e-9, "{}", c.phi);
     }
 }
