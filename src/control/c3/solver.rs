@@ -432,22 +432,6 @@ impl C3 {
             u_prev.as_deref(),
         );
         let mut g = self.costs.g.clone();
-        if let Some(f) = std::env::var("CTL_GETA_SUP")
-            .ok()
-            .and_then(|s| s.parse::<f64>().ok())
-        {
-            for j in 12..m {
-                g[n + m + k + j] *= f;
-            }
-        }
-        if let Some(f) = std::env::var("CTL_GLAM_SUP")
-            .ok()
-            .and_then(|s| s.parse::<f64>().ok())
-        {
-            for j in 12..m {
-                g[n + j] *= f;
-            }
-        }
         if c3plus {
             // C3+: consensus on λ and η only (c3.md §3.2).
             for j in (0..n).chain(n + m..n + m + k) {
