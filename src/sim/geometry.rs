@@ -160,18 +160,46 @@ pub fn cylinder_vs(
             // The support point must lie over the face: a tilted disk whose lowest point is
             // beyond the face's edge (a tray overhanging a support's end, or tilted over a
             // narrow bar) would otherwise be held by the face's plane where there is no box.
-            // Then the box touches the disk at the deepest end-disk point over the face
-            // (`deepest_over_face`); if no part of a disk is over it, at the closest point of
-            // the face rectangle to the support point, measured to the cylinder, pushing
-            // along the cylinder's surface normal there.
+            // Then every face is measured by the deepest end-disk point over it
+            // (`deepest_over_face`; the support point where that lies over the face). A face
+            // whose deepest point lies beyond the box's far side along that face's normal is
+            // not touched (the disk passes beside the box there). Of the faces the disk
+            // penetrates, the shallowest is the contact (SAT's rule: the way out of the box
+            // is along it); if it penetrates none, the nearest. So a tray tilted across a
+            // narrow bar rests on the bar's top face, where its rim crosses it, rather than on
+            // the top face's plane beside the bar or pushed out through the bar's side. If no
+            // part of a disk is over any face, the box touches the disk at the closest point
+            // of the SAT face's rectangle to the support point, measured to the cylinder,
+            // pushing along the cylinder's surface normal.
             let k = face.axis;
             let local = bpose
                 .inverse_transform_point(&Point3::from(face.contact.point))
                 .coords;
-            if (0..3).all(|a| a == k || local[a].abs() <= half[a]) {
+            if support_over_face(&face, bpose, half) {
                 return Some(face.contact);
             }
-            if let Some(c) = deepest_over_face(&face, bpose, half, pose, radius, half_length) {
+            let (mut inside, mut outside): (Option<Contact>, Option<Contact>) = (None, None);
+            for f in box_faces(bpose, half, pose, radius, half_length) {
+                let c = if support_over_face(&f, bpose, half) {
+                    Some(f.contact)
+                } else {
+                    deepest_over_face(&f, bpose, half, pose, radius, half_length)
+                };
+                match c {
+                    Some(c) if c.phi > 0.0 => {
+                        if outside.is_none_or(|b| c.phi < b.phi) {
+                            outside = Some(c);
+                        }
+                    }
+                    Some(c) if c.phi >= -2.0 * half[f.axis] => {
+                        if inside.is_none_or(|b| c.phi > b.phi) {
+                            inside = Some(c);
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(c) = inside.or(outside) {
                 return Some(c);
             }
             let mut q = local;
@@ -334,26 +362,47 @@ pub fn cylinder_box_face(
     half_length: f64,
 ) -> BoxFace {
     let mut best: Option<BoxFace> = None;
-    for k in 0..3 {
-        for sgn in [-1.0, 1.0] {
+    for f in box_faces(bpose, half, pose, radius, half_length) {
+        if best.is_none_or(|b| f.contact.phi > b.contact.phi) {
+            best = Some(f);
+        }
+    }
+    best.expect("a box has faces")
+}
+
+/// The six faces of a box, each with the cylinder's support point measured to its plane.
+fn box_faces<'a>(
+    bpose: &'a Isometry3<f64>,
+    half: &'a Vector3<f64>,
+    pose: &'a Isometry3<f64>,
+    radius: f64,
+    half_length: f64,
+) -> impl Iterator<Item = BoxFace> + 'a {
+    (0..3).flat_map(move |k| {
+        [-1.0, 1.0].into_iter().map(move |sgn| {
             let n = bpose.rotation * Vector3::ith(k, sgn);
             let s = cylinder_support(pose, radius, half_length, &(-n));
             let face_p = bpose.translation.vector + n * half[k];
             let sep = n.dot(&(s - face_p));
-            if best.is_none_or(|b| sep > b.contact.phi) {
-                best = Some(BoxFace {
-                    axis: k,
-                    sign: sgn,
-                    contact: Contact {
-                        phi: sep,
-                        normal: n,
-                        point: s - n * (sep * 0.5),
-                    },
-                });
+            BoxFace {
+                axis: k,
+                sign: sgn,
+                contact: Contact {
+                    phi: sep,
+                    normal: n,
+                    point: s - n * (sep * 0.5),
+                },
             }
-        }
-    }
-    best.expect("a box has faces")
+        })
+    })
+}
+
+/// Whether a face's support-point contact lies over the face's rectangle.
+fn support_over_face(face: &BoxFace, bpose: &Isometry3<f64>, half: &Vector3<f64>) -> bool {
+    let local = bpose
+        .inverse_transform_point(&Point3::from(face.contact.point))
+        .coords;
+    (0..3).all(|a| a == face.axis || local[a].abs() <= half[a])
 }
 
 #[cfg(test)]
@@ -496,5 +545,40 @@ mod tests {
         let up = Isometry3::from_parts(Translation3::new(0.66, 0.0, zc + 0.01), pose.rotation);
         let c = cylinder_vs(&bar, &up, r, h).unwrap();
         assert!((c.phi - 0.008).abs() < 1e-9, "{}", c.phi);
+    }
+
+    /// A tray tilted 10 deg (its near side down) resting across the near end of the right
+    /// support bar (a state of a retrieve run, seed 18, t = 3.275 s). Its lowest point is far
+    /// beside the bar, and plain SAT picks the bar's inner side face; measured at the deepest
+    /// point over that face the tray would be 4.2 cm inside it and pushed sideways. The bar's
+    /// top face, whose end corners lie under the tray's bottom, is the contact: the tray rests
+    /// on it within a millimetre, pushed up.
+    #[test]
+    fn tilted_cylinder_across_a_bar_end_rests_on_its_top_face() {
+        let (bpose, half) = (
+            Isometry3::translation(0.8, -0.15, 0.455),
+            Vector3::new(0.2, 0.01, 0.024),
+        );
+        let bar = Shape::Box { pose: bpose, half };
+        let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            0.9960375870349636,
+            0.0007225471849245283,
+            -0.08856046482264485,
+            -0.008102296559003368,
+        ));
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.541287654231039, 0.03809557255826077, 0.479592721518924),
+            rot,
+        );
+        let sat = cylinder_box_face(&bpose, &half, &pose, 0.228, 0.011);
+        assert_eq!(
+            (sat.axis, sat.sign),
+            (1, 1.0),
+            "plain SAT: the inner side face"
+        );
+        let c = cylinder_vs(&bar, &pose, 0.228, 0.011).unwrap();
+        assert!(c.phi.abs() < 1e-3, "{}", c.phi);
+        assert!(c.normal.z > 0.95, "{:?}", c.normal);
+        assert!((c.point.x - 0.6).abs() < 1e-3, "{:?}", c.point);
     }
 }
