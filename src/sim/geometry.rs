@@ -185,18 +185,13 @@ pub fn cylinder_vs(
                 } else {
                     deepest_over_face(&f, bpose, half, pose, radius, half_length)
                 };
-                match c {
-                    Some(c) if c.phi > 0.0 => {
-                        if outside.is_none_or(|b| c.phi < b.phi) {
-                            outside = Some(c);
-                        }
+                let Some(c) = c else { continue };
+                if c.phi > 0.0 {
+                    if outside.is_none_or(|b| c.phi < b.phi) {
+                        outside = Some(c);
                     }
-                    Some(c) if c.phi >= -2.0 * half[f.axis] => {
-                        if inside.is_none_or(|b| c.phi > b.phi) {
-                            inside = Some(c);
-                        }
-                    }
-                    _ => {}
+                } else if c.phi >= -2.0 * half[f.axis] && inside.is_none_or(|b| c.phi > b.phi) {
+                    inside = Some(c);
                 }
             }
             if let Some(c) = inside.or(outside) {
