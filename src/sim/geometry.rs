@@ -3,7 +3,8 @@
 //!
 //! Pairs: sphere (or point, radius 0) vs half-space (the ground), vs box (the box-jump box, the
 //! down-jump platform, tray supports and wall), vs cylinder (end-effector points vs the tray);
-//! cylinder vs half-space and cylinder vs box (tray vs wall, via the cylinder's support point).
+//! cylinder vs half-space and cylinder vs box (tray vs wall and supports: the cylinder's support
+//! point, or for a tilted cylinder beside a face the deepest end-disk point over the face).
 //! Convention: `normal` points from A (first argument's partner, the obstacle) into B (the
 //! moving primitive); `phi < 0` means overlap; `point` is the contact point midway between the
 //! witness points.
@@ -171,10 +172,6 @@ pub fn cylinder_vs(
             // part of a disk is over any face, the box touches the disk at the closest point
             // of the SAT face's rectangle to the support point, measured to the cylinder,
             // pushing along the cylinder's surface normal.
-            let k = face.axis;
-            let local = bpose
-                .inverse_transform_point(&Point3::from(face.contact.point))
-                .coords;
             if support_over_face(&face, bpose, half) {
                 return Some(face.contact);
             }
@@ -197,7 +194,10 @@ pub fn cylinder_vs(
             if let Some(c) = inside.or(outside) {
                 return Some(c);
             }
-            let mut q = local;
+            let k = face.axis;
+            let mut q = bpose
+                .inverse_transform_point(&Point3::from(face.contact.point))
+                .coords;
             for a in 0..3 {
                 q[a] = if a == k {
                     half[a] * face.sign
