@@ -157,7 +157,8 @@ pub fn cylinder_vs(
             Some(c)
         }
         Shape::Box { pose: bpose, half } => {
-            let face = cylinder_box_face(bpose, half, pose, radius, half_length);
+            let faces = box_faces(bpose, half, pose, radius, half_length);
+            let face = sat_face(&faces);
             // The support point must lie over the face: a tilted disk whose lowest point is
             // beyond the face's edge (a tray overhanging a support's end, or tilted over a
             // narrow bar) would otherwise be held by the face's plane where there is no box.
@@ -176,11 +177,11 @@ pub fn cylinder_vs(
                 return Some(face.contact);
             }
             let (mut inside, mut outside): (Option<Contact>, Option<Contact>) = (None, None);
-            for f in box_faces(bpose, half, pose, radius, half_length) {
-                let c = if support_over_face(&f, bpose, half) {
+            for f in &faces {
+                let c = if support_over_face(f, bpose, half) {
                     Some(f.contact)
                 } else {
-                    deepest_over_face(&f, bpose, half, pose, radius, half_length)
+                    deepest_over_face(f, bpose, half, pose, radius, half_length)
                 };
                 let Some(c) = c else { continue };
                 if c.phi > 0.0 {
@@ -356,39 +357,44 @@ pub fn cylinder_box_face(
     radius: f64,
     half_length: f64,
 ) -> BoxFace {
-    let mut best: Option<BoxFace> = None;
-    for f in box_faces(bpose, half, pose, radius, half_length) {
-        if best.is_none_or(|b| f.contact.phi > b.contact.phi) {
-            best = Some(f);
-        }
-    }
-    best.expect("a box has faces")
+    sat_face(&box_faces(bpose, half, pose, radius, half_length))
 }
 
-/// The six faces of a box, each with the cylinder's support point measured to its plane.
-fn box_faces<'a>(
-    bpose: &'a Isometry3<f64>,
-    half: &'a Vector3<f64>,
-    pose: &'a Isometry3<f64>,
+/// The face with the largest separation (the first of equals, in `box_faces` order).
+fn sat_face(faces: &[BoxFace; 6]) -> BoxFace {
+    let mut best = faces[0];
+    for f in &faces[1..] {
+        if f.contact.phi > best.contact.phi {
+            best = *f;
+        }
+    }
+    best
+}
+
+/// The six faces of a box (axis 0-2, side −1 then +1), each with the cylinder's support point
+/// measured to its plane.
+fn box_faces(
+    bpose: &Isometry3<f64>,
+    half: &Vector3<f64>,
+    pose: &Isometry3<f64>,
     radius: f64,
     half_length: f64,
-) -> impl Iterator<Item = BoxFace> + 'a {
-    (0..3).flat_map(move |k| {
-        [-1.0, 1.0].into_iter().map(move |sgn| {
-            let n = bpose.rotation * Vector3::ith(k, sgn);
-            let s = cylinder_support(pose, radius, half_length, &(-n));
-            let face_p = bpose.translation.vector + n * half[k];
-            let sep = n.dot(&(s - face_p));
-            BoxFace {
-                axis: k,
-                sign: sgn,
-                contact: Contact {
-                    phi: sep,
-                    normal: n,
-                    point: s - n * (sep * 0.5),
-                },
-            }
-        })
+) -> [BoxFace; 6] {
+    std::array::from_fn(|i| {
+        let (k, sgn) = (i / 2, if i % 2 == 0 { -1.0 } else { 1.0 });
+        let n = bpose.rotation * Vector3::ith(k, sgn);
+        let s = cylinder_support(pose, radius, half_length, &(-n));
+        let face_p = bpose.translation.vector + n * half[k];
+        let sep = n.dot(&(s - face_p));
+        BoxFace {
+            axis: k,
+            sign: sgn,
+            contact: Contact {
+                phi: sep,
+                normal: n,
+                point: s - n * (sep * 0.5),
+            },
+        }
     })
 }
 
