@@ -303,13 +303,22 @@ fn print_summary(s: &Summary, quiet: bool) {
 
 /// The tray controller's lines (Diss. ch. 5; `controller.tray` / `controller.mpc` of
 /// `summary.json` from `task::tray`): targets reached and when, the closest approach to the
-/// first target not reached, the final tray errors and the MPC's plan rate and solve times.
+/// first target not reached, the final tray errors (unless the tray was dropped) and the MPC's
+/// plan rate and solve times.
 /// Prints nothing for other controllers.
 fn print_tray(c: &serde_json::Value) {
+    for line in tray_lines(c) {
+        println!("{line}");
+    }
+}
+
+/// The lines of [`print_tray`].
+fn tray_lines(c: &serde_json::Value) -> Vec<String> {
     use serde_json::Value;
     let (Some(t), Some(m)) = (c.get("tray"), c.get("mpc")) else {
-        return;
+        return Vec::new();
     };
+    let mut out = Vec::new();
     let num = |v: &Value, k: &str| v.get(k).and_then(Value::as_f64);
     let targets = t
         .get("targets")
@@ -331,15 +340,18 @@ fn print_tray(c: &serde_json::Value) {
     if let Some(d) = num(t, "dropped_at") {
         line += &format!("; the tray was dropped at {d:.2} s");
     }
-    println!("{line}");
-    if let (Some(e), Some(a)) = (
+    out.push(line);
+    // A dropped tray falls on without a ground under it, so its final error says nothing.
+    let dropped = num(t, "dropped_at").is_some();
+    if let (false, Some(e), Some(a)) = (
+        dropped,
         num(t, "final_position_error"),
         num(t, "final_orientation_error_deg"),
     ) {
-        println!(
+        out.push(format!(
             "  tray at the end: {:.0} mm and {a:.1} deg from the current target",
             e * 1e3
-        );
+        ));
     }
     if let (Some(rate), Some(p50)) = (
         num(m, "plan_rate_hz"),
@@ -350,10 +362,11 @@ fn print_tray(c: &serde_json::Value) {
             .get("latency_model")
             .and_then(Value::as_str)
             .unwrap_or("?");
-        println!(
+        out.push(format!(
             "  C3 ({proj}): {rate:.0} plans/s on the simulated clock (latency {latency}), solve wall time p50 {p50:.2} ms"
-        );
+        ));
     }
+    out
 }
 
 /// The running controller's lines (Diss. 4.6; `controller` of `summary.json` from
@@ -397,6 +410,60 @@ fn print_running(c: &serde_json::Value) {
             f("foot_vertical_m") * 100.0,
             f("hip_yaw_rad"),
             f("toe_rad"),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tray_lines;
+    use serde_json::json;
+
+    fn summary(dropped: Option<f64>) -> serde_json::Value {
+        json!({
+            "tray": {
+                "targets": [
+                    { "reached_at": 4.2, "min_distance": 0.03 },
+                    { "reached_at": null, "min_distance": 0.07 },
+                    { "reached_at": null, "min_distance": null }
+                ],
+                "dropped_at": dropped,
+                "final_position_error": 0.016,
+                "final_orientation_error_deg": 6.4
+            },
+            "mpc": {
+                "plan_rate_hz": 40.0,
+                "solve_wall_ms": { "p50": 1.2 },
+                "projection": "c3plus",
+                "latency_model": "fixed 0.025 s"
+            }
+        })
+    }
+
+    #[test]
+    fn a_dropped_tray_is_reported_as_dropped_without_its_final_error() {
+        let lines = tray_lines(&summary(Some(14.89)));
+        assert_eq!(
+            lines[0],
+            "  tray targets: 1 of 3 reached (at 4.2 s); target 2 came within 70 mm; the tray was dropped at 14.89 s"
+        );
+        assert!(
+            lines.iter().all(|l| !l.contains("tray at the end")),
+            "{lines:?}"
+        );
+        assert!(lines
+            .last()
+            .unwrap()
+            .starts_with("  C3 (c3plus): 40 plans/s"));
+    }
+
+    #[test]
+    fn a_tray_still_on_the_plate_reports_its_final_error() {
+        let lines = tray_lines(&summary(None));
+        assert_eq!(lines.len(), 3, "{lines:?}");
+        assert_eq!(
+            lines[1],
+            "  tray at the end: 16 mm and 6.4 deg from the current target"
         );
     }
 }
