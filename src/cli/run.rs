@@ -337,14 +337,14 @@ fn tray_lines(c: &serde_json::Value) -> Vec<String> {
     if let Some(d) = targets.get(reached).and_then(|r| num(r, "min_distance")) {
         line += &format!("; target {} came within {:.0} mm", reached + 1, d * 1e3);
     }
-    if let Some(d) = num(t, "dropped_at") {
+    let dropped_at = num(t, "dropped_at");
+    if let Some(d) = dropped_at {
         line += &format!("; the tray was dropped at {d:.2} s");
     }
     out.push(line);
     // A dropped tray falls on without a ground under it, so its final error says nothing.
-    let dropped = num(t, "dropped_at").is_some();
-    if let (false, Some(e), Some(a)) = (
-        dropped,
+    if let (None, Some(e), Some(a)) = (
+        dropped_at,
         num(t, "final_position_error"),
         num(t, "final_orientation_error_deg"),
     ) {

@@ -259,6 +259,8 @@ fn deepest_over_face(
     let tol = 1e-12;
     let r2 = radius * radius;
     let over = |s: &nalgebra::Vector2<f64>| s.x.abs() <= hx + tol && s.y.abs() <= hy + tol;
+    // Both end disks share the map; a disk edge-on to the face has no corner inside it.
+    let m_inv = m.try_inverse();
     // (height, point on the disk, face corner it lies over if any)
     let mut best: Option<(f64, Vector3<f64>, Option<Vector3<f64>>)> = None;
     for side in [-1.0, 1.0] {
@@ -280,7 +282,7 @@ fn deepest_over_face(
             }
         }
         // Face corners inside the disk.
-        if let Some(mi) = m.try_inverse() {
+        if let Some(mi) = m_inv {
             for (sx, sy) in [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)] {
                 let ab = mi * (nalgebra::Vector2::new(sx, sy) - s0);
                 if ab.norm_squared() <= r2 {

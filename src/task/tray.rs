@@ -190,8 +190,6 @@ pub struct TrayController {
     /// Wall time of the OSC part of each tick (the MPC solves started in a tick excluded: they
     /// stand for the MPC's own process and are in `solve_wall`).
     tick_times: super::timing::TickTimes,
-    /// Wall time (s) of the MPC solve started in the current tick, if any.
-    solve_in_tick: f64,
     /// The measured LCS state of the tick (a buffer kept across ticks).
     x_lcs: DVector<f64>,
     ee_err_sq: f64,
@@ -393,7 +391,6 @@ pub fn build(
         prediction_saturated: 0,
         osc_failures: 0,
         tick_times: super::timing::TickTimes::new(),
-        solve_in_tick: 0.0,
         x_lcs: DVector::zeros(NX),
         ee_err_sq: 0.0,
         ee_err_max: 0.0,
@@ -468,7 +465,6 @@ impl TrayController {
         let result = self.mpc.solve(&x).map(|p| (p.z.clone(), p.fallback));
         let elapsed = wall.elapsed().as_secs_f64();
         self.solve_wall.push(elapsed);
-        self.solve_in_tick += elapsed;
         let latency = if self.cfg.measured_latency {
             elapsed.max(1e-4)
         } else {
@@ -710,10 +706,11 @@ impl TrayController {
 impl Controller for TrayController {
     fn tick(&mut self, obs: &Observation) -> &[f64] {
         let start = Instant::now();
-        self.solve_in_tick = 0.0;
+        let solves = self.solve_wall.len();
         self.tick_inner(obs);
-        let osc = start.elapsed().as_secs_f64() - self.solve_in_tick;
-        self.tick_times.record(osc.max(0.0));
+        let mpc: f64 = self.solve_wall[solves..].iter().sum();
+        self.tick_times
+            .record((start.elapsed().as_secs_f64() - mpc).max(0.0));
         &self.u
     }
 
