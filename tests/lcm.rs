@@ -10,8 +10,8 @@
 use ctl::endpoint::lcm::lcmlog::{LogReader, LogWriter};
 use ctl::endpoint::lcm::udpm::{frame, Reassembler};
 use ctl::endpoint::lcm::{
-    schema, DecodeError, EncodeError, Lcm, LcmMessage, OscOutput, OscQpOutput, OscTrackingData,
-    Received, RobotInput, RobotOutput,
+    schema, DecodeError, EncodeError, Lcm, LcmMessage, ObjectState, OscOutput, OscQpOutput,
+    OscTrackingData, Received, RobotInput, RobotOutput,
 };
 use proptest::prelude::*;
 use std::net::SocketAddr;
@@ -119,6 +119,30 @@ fn golden_vectors_encode_and_decode_exactly() {
     assert_eq!(RobotInput::fingerprint(), 0xbda1_4c40_f46a_e55c);
     assert_eq!(RobotOutput::fingerprint(), 0x54f0_1904_44d5_8dc1);
     assert_eq!(OscOutput::fingerprint(), 0xe42e_3e7e_a77f_7000);
+}
+
+/// `dairlib.lcmt_object_state` (DAIRLab/dairlib:lcmtypes/lcmt_object_state.lcm) as Python
+/// `lcm` 1.5.3 encodes it from `lcm-gen --python` of that file: utime 5, object "tray", the
+/// tray at rest at [0.7, 0, 0.49]. Fingerprint 0x064e15d357674392 (base hash 0x3270ae9abb3a1c9).
+const VECTOR_OBJECT: &str = "064e15d357674392000000000000000500000005747261790000000007000000063ff00000000000000000000000000000000000000000000000000000000000003fe666666666666600000000000000003fdf5c28f5c28f5c000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000";
+
+#[test]
+fn golden_object_state_encodes_and_decodes_exactly() {
+    let want = ObjectState {
+        utime: 5,
+        object_name: "tray".into(),
+        position: vec![1.0, 0.0, 0.0, 0.0, 0.7, 0.0, 0.49],
+        velocity: vec![0.0; 6],
+    };
+    let bytes = hex(VECTOR_OBJECT);
+    assert_eq!(want.encode().unwrap(), bytes);
+    assert_eq!(ObjectState::decode(&bytes).unwrap(), want);
+    assert_eq!(ObjectState::fingerprint(), 0x064e_15d3_5767_4392);
+    // A count beyond the bytes left, and a truncated message, are errors, not panics.
+    let mut long = bytes.clone();
+    long[25..29].copy_from_slice(&i32::MAX.to_be_bytes()); // num_positions
+    assert!(ObjectState::decode(&long).is_err());
+    assert!(ObjectState::decode(&bytes[..bytes.len() - 1]).is_err());
 }
 
 #[test]
@@ -334,16 +358,18 @@ proptest! {
     #[test]
     fn decoders_never_panic(
         random in proptest::collection::vec(any::<u8>(), 0..256),
-        which in 0usize..3,
+        which in 0usize..4,
         flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 0..6),
         cut in any::<usize>(),
     ) {
         let _ = RobotOutput::decode(&random);
         let _ = RobotInput::decode(&random);
         let _ = OscOutput::decode(&random);
+        let _ = ObjectState::decode(&random);
         let mut m = match which {
             0 => hex(VECTOR_A),
             1 => hex(VECTOR_B),
+            2 => hex(VECTOR_OBJECT),
             _ => hex(VECTOR_D),
         };
         for (at, x) in flips {
@@ -356,6 +382,7 @@ proptest! {
         let _ = RobotOutput::decode(&m);
         let _ = RobotInput::decode(&m);
         let _ = OscOutput::decode(&m);
+        let _ = ObjectState::decode(&m);
     }
 
     /// Random and mutated datagrams from a few senders: the reassembler never panics and
@@ -547,7 +574,11 @@ fn interop_with_python_lcm_through_lcmlog() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    for t in [&schema::ROBOT_OUTPUT, &schema::ROBOT_INPUT] {
+    for t in [
+        &schema::ROBOT_OUTPUT,
+        &schema::ROBOT_INPUT,
+        &schema::OBJECT_STATE,
+    ] {
         let f = dir.path().join(format!("{}.lcm", t.name));
         std::fs::write(&f, t.lcm_text()).unwrap();
         let st = Command::new("lcm-gen")
@@ -564,12 +595,19 @@ fn interop_with_python_lcm_through_lcmlog() {
         .unwrap();
     w.write(2, "ROBOT_INPUT", &vector_a().encode().unwrap())
         .unwrap();
+    let tray = ObjectState {
+        utime: 99,
+        object_name: "tray".into(),
+        position: vec![0.5, 0.5, 0.5, 0.5, 0.7, -0.1, 0.49],
+        velocity: vec![0.1, 0.2, 0.3, -0.4, -0.5, -0.6],
+    };
+    w.write(3, "OBJECT_STATE", &tray.encode().unwrap()).unwrap();
     w.flush().unwrap();
     let reply = dir.path().join("py.lcmlog");
     let script = r#"
 import sys, lcm
 sys.path.insert(0, sys.argv[1])
-from dairlib import lcmt_robot_output, lcmt_robot_input
+from dairlib import lcmt_robot_output, lcmt_robot_input, lcmt_object_state
 log = lcm.EventLog(sys.argv[2], "r")
 evs = list(log)
 s = lcmt_robot_output.decode(evs[0].data)
@@ -578,10 +616,18 @@ assert s.velocity_names[-1] == "toe_rightdot" and abs(s.imu_accel[2] - 9.81) < 1
 assert [round(x, 12) for x in s.position] == [round(i * 0.1, 12) for i in range(23)]
 u = lcmt_robot_input.decode(evs[1].data)
 assert list(u.effort_names) == ["hip", "knee"] and list(u.efforts) == [1.5, -0.25]
+o = lcmt_object_state.decode(evs[2].data)
+assert o.utime == 99 and o.object_name == "tray" and (o.num_positions, o.num_velocities) == (7, 6)
+assert list(o.position) == [0.5, 0.5, 0.5, 0.5, 0.7, -0.1, 0.49]
+assert list(o.velocity) == [0.1, 0.2, 0.3, -0.4, -0.5, -0.6]
 out = lcm.EventLog(sys.argv[3], "w", overwrite=True)
 r = lcmt_robot_input()
 r.utime = 77; r.num_efforts = 3; r.effort_names = ["a", "bb", ""]; r.efforts = [1e-300, -0.0, 3.25]
 out.write_event(5, "PY_INPUT", r.encode())
+b = lcmt_object_state()
+b.utime = 7; b.object_name = "box"; b.num_positions = 7; b.num_velocities = 6
+b.position = [1.0, 0.0, 0.0, 0.0, 1.5, 2.5, -3.5]; b.velocity = [0.0, 0.0, 1e-9, 4.0, 5.0, 6.0]
+out.write_event(6, "PY_OBJECT", b.encode())
 out.close()
 print("python ok")
 "#;
@@ -606,6 +652,12 @@ print("python ok")
     assert_eq!(m.effort_names, strings(&["a", "bb", ""]));
     assert_eq!(m.efforts, vec![1e-300, -0.0, 3.25]);
     assert!(m.efforts[1].is_sign_negative());
+    let ev = r.next_event().unwrap().unwrap();
+    assert_eq!((ev.channel.as_str(), ev.timestamp), ("PY_OBJECT", 6));
+    let b = ObjectState::decode(&ev.data).unwrap();
+    assert_eq!((b.utime, b.object_name.as_str()), (7, "box"));
+    assert_eq!(b.position, vec![1.0, 0.0, 0.0, 0.0, 1.5, 2.5, -3.5]);
+    assert_eq!(b.velocity, vec![0.0, 0.0, 1e-9, 4.0, 5.0, 6.0]);
 }
 
 /// The udpm body of the Python interop test, inside the namespace: Python `lcm` (liblcm's C

@@ -404,6 +404,9 @@ fn link_config(url: &str) -> (LinkConfig, SupervisorConfig) {
             actuator_names: names("u", 2),
             actuated_v: vec![0, 1],
             renames: BTreeMap::new(),
+            object_channel: "O".into(),
+            objects: Vec::new(),
+            object_timeout: 0.5,
         },
         SupervisorConfig {
             u_min: vec![-5.0; 2],
@@ -427,6 +430,7 @@ fn server(url: &str) -> RobotServer {
         actuator_names: l.actuator_names,
         renames: BTreeMap::new(),
         input_timeout: 0.02,
+        object_channel: l.object_channel,
     })
     .unwrap()
 }
@@ -560,7 +564,8 @@ fn lcm_section_errors_are_reported_by_validate() {
             ),
         )
         .replace("velocity_trip_ticks = 10", "velocity_trip_ticks = 0")
-        .replace("state_timeout = 0.02", "state_timeout = -1");
+        .replace("state_timeout = 0.02", "state_timeout = -1")
+        .replace("input_timeout = 0.02", "input_timeout = 0.02\nobject_timeout = 0");
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("robot.toml");
     std::fs::write(&f, text).unwrap();
@@ -578,6 +583,7 @@ fn lcm_section_errors_are_reported_by_validate() {
         "left_knee_pn",
         "0 ticks",
         "state_timeout",
+        "object_timeout = 0 is not positive",
     ] {
         assert!(all.contains(want), "missing `{want}` in:\n{all}");
     }
@@ -599,6 +605,7 @@ fn mismatched_state_names_are_a_clear_error() {
         actuator_names: vec!["u0".into(), "u1".into()],
         renames: BTreeMap::new(),
         input_timeout: 0.02,
+        object_channel: "O".into(),
     })
     .unwrap();
     robot
@@ -851,4 +858,216 @@ fn serve_sim_applies_perturbations_as_the_in_process_run() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(d < 1e-6, "tray differs by {d} m");
+}
+
+/// The tray retrieval over `memq` (issue #6 against a robot): serve-sim publishes the arm's
+/// state at 2 kHz and the tray's pose as `lcmt_object_state` at the robot's `lcm.object_rate`
+/// (10 Hz, the dissertation's motion capture, 5.6.1); the controller reads the tray from those
+/// messages alone, runs C3 in its own thread beside the 1 kHz OSC, and slides the tray toward
+/// the first target. Its view of the tray at the end is the simulator's, one motion-capture
+/// frame old at most.
+#[test]
+fn tray_retrieve_over_memq_reads_the_tray_from_object_states() {
+    let _one_at_a_time = real_time();
+    let task = load("tasks/tray_retrieve.toml");
+    assert_eq!(task.robot.lcm.object_rate, 10.0);
+    let url = "memq://closed_loop_tray";
+    let duration = 4.0;
+    let serve_task = task.clone();
+    let server = std::thread::spawn(move || {
+        let opts = ServeOptions {
+            duration: Some(duration),
+            ..ServeOptions::new(url)
+        };
+        serve_sim(&serve_task, &opts, &mut ())
+    });
+    let opts = EndpointOptions {
+        url: url.into(),
+        duration: Some(duration),
+        connect_timeout: 20.0,
+        lost_timeout: 1.0,
+    };
+    let c = run_endpoint(&task, &opts, None, "").unwrap();
+    let (s, sim) = server.join().unwrap().unwrap();
+    let report = c.controller.as_ref().expect("controller report");
+    let (tray, mpc) = (&report["tray"], &report["mpc"]);
+    println!(
+        "controller: {:?}, {} ticks, {} misses, compute p99 {:.0} µs, {} object states (age p99 {:.0} ms); \
+         C3: {} solves, {} plans, wall p50 {} ms, {} over the latency; tray {}; serve-sim: {:?}, {} late steps",
+        c.ending, c.ticks, c.deadline_misses, c.tick_compute.p99_us, c.link.object_states,
+        c.object_state_age.map_or(0.0, |a| a.p99_us * 1e-3), mpc["solves"], mpc["plans_used"],
+        mpc["solve_wall_ms"]["p50"], mpc["solves_over_latency"], tray, s.ending, s.late_steps
+    );
+    assert_eq!(c.ending, Ending::Completed, "{:?}", c.faults);
+    assert_eq!(s.ending, Ending::Completed, "{:?}", s.faults);
+    assert!(c.safe_mode.is_none(), "{:?}", c.safe_mode);
+    assert_eq!(c.rejected.total(), 0);
+    // The tray's pose at 10 Hz: about 10 per second of the run (and of the hold before it).
+    let n = c.link.object_states;
+    assert!(
+        n as f64 >= 9.0 * duration && n <= s.object_states_published,
+        "{n} object states received, {} published",
+        s.object_states_published
+    );
+    assert_eq!(c.link.untracked_object_states, 0);
+    // C3 in its own thread, its plans used, no solver errors.
+    let latency = mpc["latency_model"].as_str().unwrap();
+    assert!(latency.contains("C3 thread"), "{latency}");
+    assert_eq!(mpc["errors"], 0, "{}", mpc["first_error"]);
+    let plans = mpc["plans_used"].as_u64().unwrap();
+    assert!(plans as f64 > 0.5 * duration / 0.025, "{plans} plans");
+    // The controller's tray is the simulator's (its last frame, <= 0.1 s old).
+    let qn = &sim.world().model.q_names;
+    let ix = qn.iter().position(|n| n == "tray_x").unwrap();
+    let p = sim.q();
+    let seen = tray["final_tray_position"].as_array().unwrap();
+    for k in 0..3 {
+        let d = (seen[k].as_f64().unwrap() - p[ix + k]).abs();
+        assert!(
+            d < 0.02,
+            "tray coordinate {k}: controller {} vs simulator {}",
+            seen[k],
+            p[ix + k]
+        );
+    }
+    // And the plans act on it: the tray leaves its start (0.25 m from target 1) toward it.
+    let closest = tray["targets"][0]["min_distance"].as_f64().unwrap();
+    assert!(closest < 0.2, "target 1 came within {closest} m");
+}
+
+/// A run needs every object its controller reads: without `lcmt_object_state` messages of the
+/// tray, `run --endpoint` stops before the first command with an error naming the object and
+/// its channel. Malformed object states are rejected and counted, other objects' ignored, and
+/// a tray pose older than `object_timeout` trips safe mode.
+#[test]
+fn object_states_are_checked_and_required() {
+    use ctl::endpoint::lcm::ObjectState;
+    use ctl::endpoint::robot::TrackedObject;
+    // No tray state at all: a clear error.
+    let task = load("tasks/tray_retrieve.toml");
+    let url = "memq://closed_loop_no_tray";
+    let m = ctl::task::build_model(&task.robot).unwrap();
+    let acts: Vec<String> = task
+        .robot
+        .actuators
+        .iter()
+        .map(|a| a.name.clone())
+        .collect();
+    let mut robot = RobotServer::open(ServerConfig {
+        url: url.into(),
+        state_channel: task.robot.lcm.state_channel.clone(),
+        input_channel: task.robot.lcm.input_channel.clone(),
+        q_names: m.q_names.clone(),
+        v_names: m.v_names.clone(),
+        actuator_names: acts.clone(),
+        renames: BTreeMap::new(),
+        input_timeout: 0.02,
+        object_channel: task.robot.lcm.object_channel.clone(),
+    })
+    .unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let publisher = {
+        let stop = stop.clone();
+        let (nq, nv, nu) = (m.nq, m.nv, acts.len());
+        std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                robot
+                    .publish_state(0.0, &vec![0.0; nq], &vec![0.0; nv], &vec![0.0; nu])
+                    .unwrap();
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        })
+    };
+    let opts = EndpointOptions {
+        url: url.into(),
+        duration: Some(1.0),
+        connect_timeout: 0.5,
+        lost_timeout: 1.0,
+    };
+    let e = run_endpoint(&task, &opts, None, "")
+        .unwrap_err()
+        .to_string();
+    stop.store(true, Ordering::Relaxed);
+    publisher.join().unwrap();
+    println!("{e}");
+    assert!(
+        e.contains("object `tray`") && e.contains("OBJECT_STATE"),
+        "{e}"
+    );
+
+    // The link's checks, on a two-coordinate robot carrying object `box`.
+    let url = "memq://closed_loop_objects";
+    let (mut cfg, sup) = link_config(url);
+    let (nq, nv) = (cfg.q_names.len(), cfg.v_names.len());
+    for c in ["qw", "qx", "qy", "qz", "x", "y", "z"] {
+        cfg.q_names.push(format!("box_{c}"));
+    }
+    for c in ["wx", "wy", "wz", "vx", "vy", "vz"] {
+        cfg.v_names.push(format!("box_{c}"));
+    }
+    cfg.objects = vec![TrackedObject {
+        name: "box".into(),
+        q_index: nq,
+        v_index: nv,
+    }];
+    cfg.object_timeout = 0.05;
+    let mut link = RobotLink::open(cfg, sup).unwrap();
+    let mut robot = server(url);
+    let mut bus = Lcm::new(url).unwrap();
+    let object = |name: &str, q: [f64; 7]| ObjectState {
+        utime: 0,
+        object_name: name.into(),
+        position: q.to_vec(),
+        velocity: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+    };
+    robot
+        .publish_state(0.0, &[0.1, 0.2], &[0.0, 0.0], &[0.0, 0.0])
+        .unwrap();
+    let pose = [0.6, 0.0, 0.8, 0.0, 1.0, 2.0, 3.0];
+    bus.publish("O", &object("mug", pose)).unwrap(); // not tracked: ignored
+    let mut nan = pose;
+    nan[5] = f64::NAN;
+    bus.publish("O", &object("box", nan)).unwrap();
+    let mut skew = pose;
+    skew[0] = 0.7; // |q| = 1.063
+    bus.publish("O", &object("box", skew)).unwrap();
+    let mut short = object("box", pose);
+    short.velocity.pop();
+    bus.publish("O", &short).unwrap();
+    link.poll().unwrap();
+    assert!(link.has_state() && !link.has_objects());
+    let r = link.supervisor().rejected;
+    assert_eq!((r.non_finite, r.quaternion, r.length), (1, 1, 1), "{r:?}");
+    assert_eq!(link.stats.untracked_object_states, 1);
+    // A valid one, slightly off unit norm: normalized into the box's coordinates.
+    let mut near = pose;
+    near[0] = 0.6004;
+    bus.publish("O", &object("box", near)).unwrap();
+    link.poll().unwrap();
+    assert!(link.has_objects());
+    let obs = link.observation();
+    let norm = (0.6004f64 * 0.6004 + 0.64).sqrt();
+    assert!((obs.q[nq] - 0.6004 / norm).abs() < 1e-12);
+    assert_eq!(obs.q.as_slice()[nq + 4..], [1.0, 2.0, 3.0]);
+    assert_eq!(obs.v.as_slice()[nv..], [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
+    assert_eq!(obs.q.as_slice()[..nq], [0.1, 0.2]);
+    // Fresh robot states but no new box pose: safe mode once it is older than 50 ms.
+    let start = Instant::now();
+    while link.supervisor().safe_mode().is_none() && start.elapsed() < Duration::from_secs(1) {
+        robot
+            .publish_state(0.001, &[0.1, 0.2], &[0.0, 0.0], &[0.0, 0.0])
+            .unwrap();
+        link.poll().unwrap();
+        link.send(&[1.0, -1.0]).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let after = start.elapsed();
+    match link.supervisor().safe_mode() {
+        Some(Fault::StaleObject { object, age }) => {
+            assert_eq!(object, "box");
+            assert!(*age > 0.05, "{age}");
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(after >= Duration::from_millis(45), "{after:?}");
 }

@@ -390,3 +390,71 @@ fn the_re_tuned_rotation_turns_the_tray_back_in_both_directions() {
         assert!(z > 0.45, "yaw {yaw}: the tray fell ({t})");
     }
 }
+
+/// Against a robot (`Controller::use_wall_clock`) the MPC runs in a thread of its own: from the
+/// same measured state its first plan is the inline solve's, knot for knot; it is not taken
+/// before the fixed `solve_latency` (25 ms) after the solve's start, so its knots carry the
+/// inline plan's times; and no second solve starts before then. The task's own gains.
+#[test]
+fn the_threaded_mpc_gives_the_inline_plan_on_the_inline_timing() {
+    let task = load_task(task_path(), &[]).expect("task loads");
+    let m = build_sim_model(&task).expect("model");
+    let (q0, v0) = initial_state(&task, &m).expect("initial state");
+    let world = build_world(&task, m).expect("world");
+    let acts: Vec<String> = world.actuators.iter().map(|a| a.name.clone()).collect();
+    let (qn, vn) = (world.model.q_names.clone(), world.model.v_names.clone());
+    let mut inline = tray::build(&task, &qn, &vn, &acts).expect("controller");
+    let mut threaded = tray::build(&task, &qn, &vn, &acts).expect("controller");
+    threaded.use_wall_clock();
+    assert!(threaded.threaded() && !inline.threaded());
+    let sim = Simulator::new(world, q0, v0).expect("sim");
+    let mut obs = sim.observe();
+    // The same state at every tick; only the clock moves, 1 ms per tick (and about 1 ms of
+    // wall time).
+    let mut taken_at = None;
+    let start = std::time::Instant::now();
+    for k in 0..5000 {
+        obs.t = k as f64 * 1e-3;
+        inline.tick(&obs);
+        threaded.tick(&obs);
+        if threaded.plans_used() > 0 {
+            taken_at = Some(obs.t);
+            break;
+        }
+        // About real time: the thread's solve takes a few ms of wall time.
+        std::thread::sleep(std::time::Duration::from_millis(1));
+        assert!(
+            start.elapsed().as_secs() < 30,
+            "no threaded plan after 30 s"
+        );
+    }
+    let taken_at = taken_at.expect("a threaded plan");
+    assert!(taken_at >= 0.025 - 1e-9, "taken at {taken_at}");
+    assert_eq!(inline.plans_used(), 1);
+    let r = threaded.report().unwrap();
+    assert_eq!(r["mpc"]["solves"], 1, "a second solve started early");
+    let over = r["mpc"]["solves_over_latency"].as_u64().unwrap();
+    let (t_in, x_in, u_in) = inline.active_plan().unwrap();
+    let (t_th, x_th, u_th) = threaded.active_plan().unwrap();
+    assert_eq!(x_in.len(), x_th.len());
+    for (a, b) in x_in.iter().zip(x_th) {
+        assert!(
+            (a - b).amax() < 1e-12,
+            "states differ by {}",
+            (a - b).amax()
+        );
+    }
+    for (a, b) in u_in.iter().zip(u_th) {
+        assert!(
+            (a - b).amax() < 1e-12,
+            "inputs differ by {}",
+            (a - b).amax()
+        );
+    }
+    println!("threaded plan taken at {taken_at} s, first knot at {t_th} s (inline {t_in} s), {over} solves over the latency");
+    if over == 0 {
+        assert!((t_th - t_in).abs() < 1e-12, "{t_th} vs {t_in}");
+    } else {
+        assert!(t_th > t_in, "{t_th} vs {t_in}");
+    }
+}

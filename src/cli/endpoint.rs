@@ -41,6 +41,9 @@ pub struct ServeArgs {
     /// Fault injection: extra delay of every state message (s).
     #[arg(long, default_value_t = 0.0)]
     delay_states: f64,
+    /// Rate of the tracked objects' states (Hz; default the robot's `lcm.object_rate`).
+    #[arg(long)]
+    object_rate: Option<f64>,
     /// Folder in which the run folder is made.
     #[arg(long, default_value = "runs")]
     out: PathBuf,
@@ -151,6 +154,7 @@ pub fn serve(args: ServeArgs) -> ExitCode {
         wait_for_command: args.wait,
         drop_states: args.drop_states,
         state_delay: args.delay_states,
+        object_rate: args.object_rate,
     };
     let result = endpoint::serve_sim(&task, &opts, &mut log);
     let (mut s, _sim) = match result {
@@ -186,6 +190,12 @@ pub fn serve(args: ServeArgs) -> ExitCode {
             s.commands_rejected, s.input_timeout_steps, s.late_steps
         );
         println!("  simulation step {:.2} ms", s.dt * 1e3);
+        if s.object_states_published > 0 {
+            println!(
+                "  {} object states published (`lcmt_object_state` on `{}`)",
+                s.object_states_published, task.robot.lcm.object_channel
+            );
+        }
         if let Some(f) = &s.flight {
             match f.touchdown {
                 Some(td) => println!(
@@ -276,6 +286,20 @@ fn print_endpoint(s: &EndpointSummary) {
         s.clamped_ticks,
         s.safe_mode.as_deref().unwrap_or("no")
     );
+    if let Some(a) = &s.object_state_age {
+        println!(
+            "  {} object states (`lcmt_object_state`), age p50 {:.0} ms / p99 {:.0} ms / max {:.0} ms",
+            s.link.object_states,
+            a.p50_us * 1e-3,
+            a.p99_us * 1e-3,
+            a.max_us * 1e-3
+        );
+    }
+    if let Some(c) = &s.controller {
+        for line in super::run::tray_lines(c) {
+            println!("{line}");
+        }
+    }
     if s.diagnostics_published > 0 {
         println!(
             "  {} diagnostics messages published",

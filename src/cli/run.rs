@@ -313,7 +313,7 @@ fn print_tray(c: &serde_json::Value) {
 }
 
 /// The lines of [`print_tray`].
-fn tray_lines(c: &serde_json::Value) -> Vec<String> {
+pub(crate) fn tray_lines(c: &serde_json::Value) -> Vec<String> {
     use serde_json::Value;
     let (Some(t), Some(m)) = (c.get("tray"), c.get("mpc")) else {
         return Vec::new();
@@ -362,9 +362,18 @@ fn tray_lines(c: &serde_json::Value) -> Vec<String> {
             .get("latency_model")
             .and_then(Value::as_str)
             .unwrap_or("?");
-        out.push(format!(
-            "  C3 ({proj}): {rate:.0} plans/s on the simulated clock (latency {latency}), solve wall time p50 {p50:.2} ms"
-        ));
+        let clock = if latency.contains("thread") {
+            "robot's"
+        } else {
+            "simulated"
+        };
+        let mut line = format!(
+            "  C3 ({proj}): {rate:.0} plans/s on the {clock} clock (latency {latency}), solve wall time p50 {p50:.2} ms"
+        );
+        if let Some(n) = num(m, "solves_over_latency").filter(|n| *n > 0.0) {
+            line += &format!(", {n:.0} solves longer than the fixed latency");
+        }
+        out.push(line);
     }
     out
 }

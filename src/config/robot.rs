@@ -208,6 +208,15 @@ pub struct LcmConfig {
     /// Channel of the controller's per-tick diagnostics (`lcmt_osc_output`, OSC controllers).
     #[serde(default = "lcm_defaults::diagnostics_channel")]
     pub diagnostics_channel: String,
+    /// Channel of the tracked objects' poses (`lcmt_object_state`, one message per object,
+    /// told apart by `object_name`): the `[[world.objects]]` a controller reads (the tray of
+    /// the tray tasks), which the robot's own state does not carry.
+    #[serde(default = "lcm_defaults::object_channel")]
+    pub object_channel: String,
+    /// Rate at which `serve-sim` publishes each object's state (Hz; the dissertation's
+    /// motion capture gives the tray's pose at 10 Hz, 5.6.1).
+    #[serde(default = "lcm_defaults::object_rate")]
+    pub object_rate: f64,
     /// Rate at which `serve-sim` publishes the state (Hz); when it is above `1 / sim.dt`,
     /// serve-sim steps its simulator at `sim.dt / ceil(sim.dt × state_rate)` instead.
     #[serde(default = "lcm_defaults::state_rate")]
@@ -234,6 +243,8 @@ impl Default for LcmConfig {
             estop_channel: lcm_defaults::estop_channel(),
             control_channel: lcm_defaults::control_channel(),
             diagnostics_channel: lcm_defaults::diagnostics_channel(),
+            object_channel: lcm_defaults::object_channel(),
+            object_rate: lcm_defaults::object_rate(),
             state_rate: lcm_defaults::state_rate(),
             control_rate: lcm_defaults::control_rate(),
             names: BTreeMap::new(),
@@ -269,6 +280,10 @@ pub struct SafetyConfig {
     /// Largest age of a torque command the robot (serve-sim) applies, s.
     #[serde(default = "lcm_defaults::timeout")]
     pub input_timeout: f64,
+    /// Largest age of a tracked object's state the controller acts on, s (five frames of the
+    /// 10 Hz motion capture).
+    #[serde(default = "lcm_defaults::object_timeout")]
+    pub object_timeout: f64,
     /// What safe mode sends.
     #[serde(default)]
     pub safe_mode: SafeModeKind,
@@ -284,6 +299,7 @@ impl Default for SafetyConfig {
             velocity_trip_ticks: lcm_defaults::velocity_trip_ticks(),
             state_timeout: lcm_defaults::timeout(),
             input_timeout: lcm_defaults::timeout(),
+            object_timeout: lcm_defaults::object_timeout(),
             safe_mode: SafeModeKind::Damping,
             damping: lcm_defaults::damping(),
         }
@@ -311,6 +327,15 @@ mod lcm_defaults {
     }
     pub fn diagnostics_channel() -> String {
         "OSC_DEBUG".into()
+    }
+    pub fn object_channel() -> String {
+        "OBJECT_STATE".into()
+    }
+    pub fn object_rate() -> f64 {
+        10.0
+    }
+    pub fn object_timeout() -> f64 {
+        0.5
     }
     pub fn state_rate() -> f64 {
         2000.0
@@ -842,6 +867,7 @@ fn check_lcm(r: &RobotConfig, urdf: Option<&UrdfNames>, c: &mut Checker) {
         ("estop_channel", &l.estop_channel),
         ("control_channel", &l.control_channel),
         ("diagnostics_channel", &l.diagnostics_channel),
+        ("object_channel", &l.object_channel),
     ] {
         if ch.is_empty() || ch.len() > 63 || ch.contains('\0') {
             c.value(
@@ -865,6 +891,7 @@ fn check_lcm(r: &RobotConfig, urdf: Option<&UrdfNames>, c: &mut Checker) {
     }
     c.positive(kp!["lcm", "state_rate"], l.state_rate);
     c.positive(kp!["lcm", "control_rate"], l.control_rate);
+    c.positive(kp!["lcm", "object_rate"], l.object_rate);
     let s = &l.safety;
     c.positive(
         kp!["lcm", "safety", "max_joint_velocity"],
@@ -872,6 +899,7 @@ fn check_lcm(r: &RobotConfig, urdf: Option<&UrdfNames>, c: &mut Checker) {
     );
     c.positive(kp!["lcm", "safety", "state_timeout"], s.state_timeout);
     c.positive(kp!["lcm", "safety", "input_timeout"], s.input_timeout);
+    c.positive(kp!["lcm", "safety", "object_timeout"], s.object_timeout);
     c.non_negative(kp!["lcm", "safety", "damping"], s.damping);
     if s.velocity_trip_ticks == 0 {
         c.value(

@@ -9,12 +9,19 @@
 //! mismatch is a [`LinkError::Names`] listing every missing and unknown name. Later messages
 //! must carry the same names, or they are rejected and counted.
 //!
+//! Objects the controller reads but the robot's state does not carry (the tray of Diss. ch. 5,
+//! tracked by motion capture at 10 Hz, 5.6.1) come as `lcmt_object_state` on their own channel,
+//! one message per object told apart by `object_name`; [`RobotLink`] writes each into the
+//! plant coordinates of that object (a free body: 7 positions, 6 velocities), holds the newest
+//! between messages, waits for the first of each before the first tick, and trips the
+//! supervisor when one is older than its timeout.
+//!
 //! [`RobotLink`] implements [`Plant`], so a pipeline can run against it as against the
 //! simulator; time is the robot's clock (`utime`), as dairlib's controllers use it.
 
 use super::lcm::{
-    DecodeError, Lcm, LcmMessage, Received, RobotInput, RobotOutput, SupervisorCommand,
-    TransportError,
+    DecodeError, Lcm, LcmMessage, ObjectState, Received, RobotInput, RobotOutput,
+    SupervisorCommand, TransportError,
 };
 use super::supervisor::{Rejection, Supervisor, SupervisorConfig};
 use crate::plant::{Observation, Plant};
@@ -50,6 +57,18 @@ pub enum LinkError {
         /// How long it waited (s).
         waited: f64,
     },
+    /// No state of a tracked object came in time.
+    #[error(
+        "no valid `lcmt_object_state` of object `{object}` on `{channel}` within {waited:.1} s"
+    )]
+    NoObject {
+        /// The object.
+        object: String,
+        /// The object channel.
+        channel: String,
+        /// How long it waited (s).
+        waited: f64,
+    },
 }
 
 fn list(v: &[String]) -> String {
@@ -73,9 +92,10 @@ pub struct LinkConfig {
     pub estop_channel: String,
     /// Supervisor control channel.
     pub control_channel: String,
-    /// The plant's position coordinates.
+    /// The plant's position coordinates: the robot's (in `lcmt_robot_output`), then those of
+    /// the tracked objects.
     pub q_names: Vec<String>,
-    /// The plant's velocity coordinates.
+    /// The plant's velocity coordinates, in the same order.
     pub v_names: Vec<String>,
     /// Actuators, in command order.
     pub actuator_names: Vec<String>,
@@ -83,7 +103,28 @@ pub struct LinkConfig {
     pub actuated_v: Vec<usize>,
     /// Message name → model name, where they differ.
     pub renames: BTreeMap<String, String>,
+    /// Channel of the tracked objects (`lcmt_object_state`).
+    pub object_channel: String,
+    /// The tracked objects (none for a robot alone).
+    pub objects: Vec<TrackedObject>,
+    /// Largest age of an object's state the controller may act on (s).
+    pub object_timeout: f64,
 }
+
+/// An object whose state comes as `lcmt_object_state`: a free body of the plant.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TrackedObject {
+    /// Its `object_name`.
+    pub name: String,
+    /// Plant index of its first position coordinate (`qw`; 7 in all).
+    pub q_index: usize,
+    /// Plant index of its first velocity coordinate (`wx`; 6 in all).
+    pub v_index: usize,
+}
+
+/// How far an object's quaternion may be from unit norm before its message is rejected (the
+/// accepted ones are normalized).
+const OBJECT_QUATERNION_TOLERANCE: f64 = 1e-3;
 
 /// Matches message names to model names; returns for each model name its message index.
 fn match_names(
@@ -135,6 +176,10 @@ pub struct LinkStats {
     pub supervisor_commands: u64,
     /// Datagrams/messages the provider dropped.
     pub transport_dropped: u64,
+    /// Valid object states received (every tracked object).
+    pub object_states: u64,
+    /// Object states of objects this link does not track (ignored).
+    pub untracked_object_states: u64,
 }
 
 struct Agreed {
@@ -155,6 +200,8 @@ pub struct RobotLink {
     obs: Observation,
     state_at: Option<Instant>,
     state_utime: i64,
+    obj_msg: ObjectState,
+    object_at: Vec<Option<Instant>>,
     joint_v: Vec<f64>,
     out: Vec<f64>,
     input: RobotInput,
@@ -192,6 +239,8 @@ impl RobotLink {
             },
             state_at: None,
             state_utime: 0,
+            obj_msg: ObjectState::default(),
+            object_at: vec![None; cfg.objects.len()],
             joint_v: vec![0.0; n],
             out: vec![0.0; n],
             input: RobotInput {
@@ -218,6 +267,19 @@ impl RobotLink {
     /// Whether a valid state has been received.
     pub fn has_state(&self) -> bool {
         self.state_at.is_some()
+    }
+
+    /// Whether a valid state of every tracked object has been received.
+    pub fn has_objects(&self) -> bool {
+        self.object_at.iter().all(Option::is_some)
+    }
+
+    /// Age (s) of each tracked object's newest state, by this host's clock at receipt (`None`
+    /// before the first), in [`LinkConfig::objects`] order.
+    pub fn object_ages(&self) -> impl Iterator<Item = Option<f64>> + '_ {
+        self.object_at
+            .iter()
+            .map(|t| t.map(|t| t.elapsed().as_secs_f64()))
     }
 
     /// Age of the newest state (s), by this host's clock at receipt.
@@ -254,17 +316,21 @@ impl RobotLink {
         }
         let m = &self.msg;
         if self.agreed.is_none() {
+            // The robot's coordinates come before the tracked objects'.
+            let objects = &self.cfg.objects;
+            let nq = objects.iter().map(|o| o.q_index).min();
+            let nv = objects.iter().map(|o| o.v_index).min();
             let q_from = match_names(
                 "lcmt_robot_output",
                 "position",
-                &self.cfg.q_names,
+                &self.cfg.q_names[..nq.unwrap_or(self.cfg.q_names.len())],
                 &m.position_names,
                 &self.cfg.renames,
             )?;
             let v_from = match_names(
                 "lcmt_robot_output",
                 "velocity",
-                &self.cfg.v_names,
+                &self.cfg.v_names[..nv.unwrap_or(self.cfg.v_names.len())],
                 &m.velocity_names,
                 &self.cfg.renames,
             )?;
@@ -299,10 +365,57 @@ impl RobotLink {
         Ok(true)
     }
 
+    /// An `lcmt_object_state`: written into the tracked object's coordinates if it is valid
+    /// (7 positions with a unit quaternion, normalized; 6 velocities; all finite).
+    fn on_object(&mut self) {
+        let m = &mut self.obj_msg;
+        match m.decode_into(&self.rx.data) {
+            Ok(()) => {}
+            Err(DecodeError::Fingerprint { .. }) => return self.sup.reject(Rejection::Fingerprint),
+            Err(_) => return self.sup.reject(Rejection::Length),
+        }
+        let Some(k) = self
+            .cfg
+            .objects
+            .iter()
+            .position(|o| o.name == m.object_name)
+        else {
+            self.stats.untracked_object_states += 1;
+            return;
+        };
+        if m.position.len() != 7 || m.velocity.len() != 6 {
+            return self.sup.reject(Rejection::Length);
+        }
+        if !m.position.iter().chain(&m.velocity).all(|x| x.is_finite()) {
+            return self.sup.reject(Rejection::NonFinite);
+        }
+        let norm = m.position[..4].iter().map(|x| x * x).sum::<f64>().sqrt();
+        if (norm - 1.0).abs() > OBJECT_QUATERNION_TOLERANCE {
+            return self.sup.reject(Rejection::Quaternion);
+        }
+        let o = &self.cfg.objects[k];
+        for i in 0..7 {
+            self.obs.q[o.q_index + i] = if i < 4 {
+                m.position[i] / norm
+            } else {
+                m.position[i]
+            };
+        }
+        for i in 0..6 {
+            self.obs.v[o.v_index + i] = m.velocity[i];
+        }
+        self.object_at[k] = Some(Instant::now());
+        self.stats.object_states += 1;
+    }
+
     fn on_message(&mut self) -> Result<bool, LinkError> {
         let ch = self.rx.channel.as_str();
         if ch == self.cfg.state_channel {
             return self.on_state();
+        }
+        if !self.cfg.objects.is_empty() && ch == self.cfg.object_channel {
+            self.on_object();
+            return Ok(false);
         }
         if ch == self.cfg.estop_channel {
             // Fail-safe: any message on the e-stop channel trips, valid or not.
@@ -346,15 +459,25 @@ impl RobotLink {
         Ok(self.poll()? || fresh)
     }
 
-    /// Waits until the first valid state (at most `timeout`).
+    /// Waits until the first valid state and the first of every tracked object (at most
+    /// `timeout`).
     pub fn wait_for_state(&mut self, timeout: Duration) -> Result<(), LinkError> {
         let start = Instant::now();
-        while !self.has_state() {
+        while !(self.has_state() && self.has_objects()) {
             let left = timeout.saturating_sub(start.elapsed());
             if left.is_zero() {
-                return Err(LinkError::NoState {
-                    channel: self.cfg.state_channel.clone(),
-                    waited: timeout.as_secs_f64(),
+                let waited = timeout.as_secs_f64();
+                if !self.has_state() {
+                    return Err(LinkError::NoState {
+                        channel: self.cfg.state_channel.clone(),
+                        waited,
+                    });
+                }
+                let k = self.object_at.iter().position(Option::is_none).unwrap_or(0);
+                return Err(LinkError::NoObject {
+                    object: self.cfg.objects[k].name.clone(),
+                    channel: self.cfg.object_channel.clone(),
+                    waited,
                 });
             }
             self.wait(left.min(Duration::from_millis(50)))?;
@@ -373,6 +496,12 @@ impl RobotLink {
     pub fn send(&mut self, u: &[f64]) -> Result<&[f64], LinkError> {
         for (k, &i) in self.cfg.actuated_v.iter().enumerate() {
             self.joint_v[k] = self.obs.v[i];
+        }
+        for (o, at) in self.cfg.objects.iter().zip(&self.object_at) {
+            let age = at.map_or(f64::INFINITY, |t| t.elapsed().as_secs_f64());
+            if age > self.cfg.object_timeout {
+                self.sup.object_lost(self.obs.t, &o.name, age);
+            }
         }
         let age = self.state_age();
         self.sup
@@ -440,6 +569,8 @@ pub struct ServerConfig {
     pub renames: BTreeMap<String, String>,
     /// Largest age of a command that is applied (s).
     pub input_timeout: f64,
+    /// Channel of the objects' states (`lcmt_object_state`).
+    pub object_channel: String,
 }
 
 /// Counters of the robot's end.
@@ -447,6 +578,8 @@ pub struct ServerConfig {
 pub struct ServerStats {
     /// States published.
     pub states: u64,
+    /// Object states published.
+    pub object_states: u64,
     /// Valid commands received.
     pub commands: u64,
     /// Commands rejected (fingerprint, lengths, names, NaN/inf).
@@ -461,6 +594,7 @@ pub struct RobotServer {
     cfg: ServerConfig,
     rx: Received,
     state: RobotOutput,
+    object: ObjectState,
     input: RobotInput,
     agreed: Option<(Vec<String>, Vec<usize>)>,
     newest: Vec<f64>,
@@ -512,6 +646,7 @@ impl RobotServer {
             newest_at: None,
             stats: ServerStats::default(),
             state,
+            object: ObjectState::default(),
             cfg,
         })
     }
@@ -531,6 +666,27 @@ impl RobotServer {
         self.state.effort.copy_from_slice(effort);
         self.lcm.publish(&self.cfg.state_channel, &self.state)?;
         self.stats.states += 1;
+        Ok(())
+    }
+
+    /// Publishes the state of the free body `name` at time `t` (s): `q = [qw, qx, qy, qz, x,
+    /// y, z]`, `v = [wx, wy, wz, vx, vy, vz]` (world frame).
+    pub fn publish_object(
+        &mut self,
+        t: f64,
+        name: &str,
+        q: &[f64],
+        v: &[f64],
+    ) -> Result<(), LinkError> {
+        self.object.utime = (t * 1e6).round() as i64;
+        self.object.object_name.clear();
+        self.object.object_name.push_str(name);
+        self.object.position.clear();
+        self.object.position.extend_from_slice(q);
+        self.object.velocity.clear();
+        self.object.velocity.extend_from_slice(v);
+        self.lcm.publish(&self.cfg.object_channel, &self.object)?;
+        self.stats.object_states += 1;
         Ok(())
     }
 

@@ -7,6 +7,7 @@
 //! - **joint-velocity trip**: an actuated joint's |q̇| above `max_joint_velocity` (dairlib:
 //!   20 rad/s) for `velocity_trip_ticks` (dairlib: 10) consecutive ticks → safe mode;
 //! - **stale state**: the newest state older than `state_timeout` (e.g. 20 ms) → safe mode;
+//!   likewise a tracked object's state older than its timeout ([`Supervisor::object_lost`]);
 //! - a **non-finite command** from the controller → safe mode;
 //! - an **e-stop** ([`Supervisor::estop`], from the e-stop channel) → safe mode.
 //!
@@ -60,6 +61,13 @@ pub enum Fault {
         /// Its age (s); infinite if no state was ever received.
         age: f64,
     },
+    /// A tracked object's newest state was too old (s).
+    StaleObject {
+        /// The object (`lcmt_object_state.object_name`).
+        object: String,
+        /// Its age (s).
+        age: f64,
+    },
     /// The controller's command was not finite.
     NonFiniteCommand {
         /// Actuator index.
@@ -81,6 +89,13 @@ impl std::fmt::Display for Fault {
             ),
             Fault::StaleState { age } if age.is_infinite() => write!(f, "no state received"),
             Fault::StaleState { age } => write!(f, "stale state: {:.1} ms old", age * 1e3),
+            Fault::StaleObject { object, age } => {
+                write!(
+                    f,
+                    "stale state of object `{object}`: {:.0} ms old",
+                    age * 1e3
+                )
+            }
             Fault::NonFiniteCommand { actuator } => {
                 write!(f, "non-finite command for actuator {actuator}")
             }
@@ -100,6 +115,8 @@ pub enum Rejection {
     Names,
     /// A NaN or infinite value.
     NonFinite,
+    /// An object's orientation that is not a unit quaternion.
+    Quaternion,
 }
 
 /// Counts of rejected state messages.
@@ -113,12 +130,14 @@ pub struct Rejections {
     pub names: u64,
     /// NaN / inf.
     pub non_finite: u64,
+    /// Object orientations that are no unit quaternion.
+    pub quaternion: u64,
 }
 
 impl Rejections {
     /// All of them.
     pub fn total(&self) -> u64 {
-        self.fingerprint + self.length + self.names + self.non_finite
+        self.fingerprint + self.length + self.names + self.non_finite + self.quaternion
     }
 }
 
@@ -228,6 +247,7 @@ impl Supervisor {
             Rejection::Length => r.length += 1,
             Rejection::Names => r.names += 1,
             Rejection::NonFinite => r.non_finite += 1,
+            Rejection::Quaternion => r.quaternion += 1,
         }
     }
 
@@ -253,6 +273,18 @@ impl Supervisor {
             t,
             Fault::EStop {
                 reason: reason.to_string(),
+            },
+        );
+    }
+
+    /// A tracked object's state `age` s old at time `t`, older than the controller may act on:
+    /// enters safe mode (latched).
+    pub fn object_lost(&mut self, t: f64, object: &str, age: f64) {
+        self.trip(
+            t,
+            Fault::StaleObject {
+                object: object.to_string(),
+                age,
             },
         );
     }

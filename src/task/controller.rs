@@ -23,6 +23,24 @@ pub trait Controller: std::fmt::Debug {
     fn diagnostics(&self) -> Option<TickDiagnostics<'_>> {
         None
     }
+
+    /// Called once before the first tick when the controller runs on the wall clock against a
+    /// robot (`ctl run --endpoint`) instead of the simulated clock: a controller with a slow
+    /// planner moves it off the control loop (the tray's C3 into a thread of its own).
+    fn use_wall_clock(&mut self) {}
+}
+
+/// The `[[world.objects]]` whose state the task's controller reads (the tray of the tray
+/// tasks). Against a robot they come as `lcmt_object_state` (`crate::endpoint::robot`).
+pub fn tracked_objects(task: &LoadedTask) -> Vec<String> {
+    let osc = task.task.controller.osc.as_ref();
+    match (
+        osc.map(|o| o.reference.as_str()),
+        osc.and_then(|o| o.tray.as_ref()),
+    ) {
+        (Some("tray"), Some(t)) => vec![t.object.clone()],
+        _ => Vec::new(),
+    }
 }
 
 /// One tick's diagnostics of an OSC-based controller.

@@ -39,7 +39,9 @@ use super::{build_model, build_sim_model, build_world, controller, initial_state
 use crate::config::{LoadedTask, SafeModeKind};
 use crate::control::osc::diagnostics::REGULARIZATION_COST_NAMES;
 use crate::endpoint::lcm::OscOutput;
-use crate::endpoint::robot::{LinkConfig, LinkStats, RobotLink, RobotServer, ServerConfig};
+use crate::endpoint::robot::{
+    LinkConfig, LinkStats, RobotLink, RobotServer, ServerConfig, TrackedObject,
+};
 use crate::endpoint::supervisor::{Event as SupEvent, Rejections, SafeAction, SupervisorConfig};
 use crate::log::{
     topics, Event, Json, JsonLayout, Level, Log, NamedValues, NamedValuesLayout, Recorder,
@@ -68,6 +70,8 @@ pub struct ServeOptions {
     pub drop_states: f64,
     /// Fault injection: extra delay of every state message (s).
     pub state_delay: f64,
+    /// Rate of the objects' states (Hz), instead of the robot's `lcm.object_rate`.
+    pub object_rate: Option<f64>,
 }
 
 impl ServeOptions {
@@ -80,6 +84,7 @@ impl ServeOptions {
             wait_for_command: 30.0,
             drop_states: 0.0,
             state_delay: 0.0,
+            object_rate: None,
         }
     }
 }
@@ -102,6 +107,8 @@ pub struct ServeSummary {
     pub wall_time: f64,
     /// States published.
     pub states_published: u64,
+    /// Object states published (`lcmt_object_state`, every free object at `lcm.object_rate`).
+    pub object_states_published: u64,
     /// State publish rate actually used (Hz).
     pub state_rate: f64,
     /// Valid commands received.
@@ -138,6 +145,12 @@ pub fn serve_sim(
 ) -> Result<(ServeSummary, Simulator), TaskError> {
     if !(opts.rate > 0.0 && opts.rate.is_finite()) {
         return Err(TaskError::Setup(format!("rate {} must be > 0", opts.rate)));
+    }
+    let object_rate = opts.object_rate.unwrap_or(task.robot.lcm.object_rate);
+    if !(object_rate > 0.0 && object_rate.is_finite()) {
+        return Err(TaskError::Setup(format!(
+            "object rate {object_rate} must be > 0"
+        )));
     }
     // Substeps so that every published state is a new one (module docs).
     let lcm = &task.robot.lcm;
@@ -184,9 +197,23 @@ pub fn serve_sim(
         actuator_names: actuator_names.clone(),
         renames: lcm.names.clone(),
         input_timeout: lcm.safety.input_timeout,
+        object_channel: lcm.object_channel.clone(),
     })
     .map_err(link_err)?;
     let publish_every = ((1.0 / lcm.state_rate / dt).round() as u64).max(1);
+    // Every free object, as a motion-capture system reports what it tracks: (name, q, v index).
+    let objects: Vec<(String, usize, usize)> = sim.world().model.bodies[robot_bodies..]
+        .iter()
+        .map(|b| (b.name.clone(), b.q_idx, b.v_idx))
+        .collect();
+    let object_every = ((1.0 / object_rate / dt).round() as u64).max(1);
+    let publish_objects = |server: &mut RobotServer, sim: &Simulator| {
+        let (q, v) = (sim.q().as_slice(), sim.v().as_slice());
+        for (name, iq, iv) in &objects {
+            server.publish_object(sim.time(), name, &q[*iq..iq + 7], &v[*iv..iv + 6])?;
+        }
+        Ok::<(), crate::endpoint::robot::LinkError>(())
+    };
     let duration = opts.duration.unwrap_or(task.task.duration);
     let n_steps = (duration / dt).round() as u64;
     let mut s = ServeSummary {
@@ -197,6 +224,7 @@ pub fn serve_sim(
         dt,
         wall_time: 0.0,
         states_published: 0,
+        object_states_published: 0,
         state_rate: 1.0 / (publish_every as f64 * dt),
         commands: 0,
         commands_rejected: 0,
@@ -215,6 +243,8 @@ pub fn serve_sim(
     let hold = Instant::now();
     let state_period = Duration::from_secs_f64(1.0 / lcm.state_rate);
     let mut next_publish = hold;
+    let object_period = Duration::from_secs_f64(1.0 / object_rate);
+    let mut next_object = hold;
     while !server.has_command() {
         if INTERRUPT.load(Ordering::Relaxed) {
             s.ending = Ending::Interrupted;
@@ -233,8 +263,16 @@ pub fn serve_sim(
                 .map_err(link_err)?;
             next_publish += state_period;
         }
+        if Instant::now() >= next_object {
+            publish_objects(&mut server, &sim).map_err(link_err)?;
+            next_object += object_period;
+        }
         server
-            .wait(next_publish.saturating_duration_since(Instant::now()))
+            .wait(
+                next_publish
+                    .min(next_object)
+                    .saturating_duration_since(Instant::now()),
+            )
             .map_err(link_err)?;
     }
     // Fault injection (drop, delay) on the state messages.
@@ -317,6 +355,9 @@ pub fn serve_sim(
                 ));
             }
         }
+        if (k + 1) % object_every == 0 {
+            publish_objects(&mut server, &sim).map_err(link_err)?;
+        }
         while delayed.front().is_some_and(|d| d.0 <= Instant::now()) {
             if let Some((_, t, q, v, u)) = delayed.pop_front() {
                 server.publish_state(t, &q, &v, &u).map_err(link_err)?;
@@ -331,6 +372,7 @@ pub fn serve_sim(
     s.steps = sim.steps();
     s.duration = sim.time();
     s.states_published = server.stats.states;
+    s.object_states_published = server.stats.object_states;
     s.commands = server.stats.commands;
     s.commands_rejected = server.stats.rejected;
     s.final_q = robot
@@ -406,6 +448,9 @@ pub struct EndpointSummary {
     pub deadline_misses: u64,
     /// Age of the state each tick used.
     pub state_age: Percentiles,
+    /// Age of the oldest tracked object's newest state per tick (µs), when there are any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub object_state_age: Option<Percentiles>,
     /// Link counters.
     pub link: LinkStats,
     /// Rejected state messages by kind.
@@ -573,6 +618,40 @@ impl EndpointLog {
     }
 }
 
+/// The plant coordinates of a run against a robot: the robot's (`q_robot`, `v_robot`), then
+/// those of each `[[world.objects]]` body the controller reads
+/// ([`controller::tracked_objects`]), named as in the simulator (`tray_qw .. tray_vz`), with
+/// where each object's coordinates start.
+#[allow(clippy::type_complexity)]
+fn endpoint_coordinates(
+    task: &LoadedTask,
+    q_robot: &[String],
+    v_robot: &[String],
+) -> Result<(Vec<String>, Vec<String>, Vec<TrackedObject>), TaskError> {
+    let (mut q, mut v) = (q_robot.to_vec(), v_robot.to_vec());
+    let wanted = controller::tracked_objects(task);
+    if wanted.is_empty() {
+        return Ok((q, v, Vec::new()));
+    }
+    let sim = build_sim_model(task)?;
+    let mut objects = Vec::new();
+    for name in wanted {
+        let Some(b) = sim.bodies.iter().find(|b| b.name == name) else {
+            return Err(TaskError::Setup(format!(
+                "the controller reads object `{name}`, which is not in [[world.objects]]"
+            )));
+        };
+        objects.push(TrackedObject {
+            name,
+            q_index: q.len(),
+            v_index: v.len(),
+        });
+        q.extend_from_slice(&sim.q_names[b.q_idx..b.q_idx + 7]);
+        v.extend_from_slice(&sim.v_names[b.v_idx..b.v_idx + 6]);
+    }
+    Ok((q, v, objects))
+}
+
 /// Runs the task's controller against a robot process (see the module docs). `log` is the
 /// MCAP file to write, if any; `config` the resolved task TOML attached to it.
 pub fn run_endpoint(
@@ -582,7 +661,9 @@ pub fn run_endpoint(
     config: &str,
 ) -> Result<EndpointSummary, TaskError> {
     let m = build_model(&task.robot)?;
-    let (mut ctrl, _) = controller::build_with_start(task, &m.q_names, &m.v_names)?;
+    let (q_names, v_names, objects) = endpoint_coordinates(task, &m.q_names, &m.v_names)?;
+    let (mut ctrl, _) = controller::build_with_start(task, &q_names, &v_names)?;
+    ctrl.use_wall_clock();
     let lcm = &task.robot.lcm;
     let acts = &task.robot.actuators;
     let actuator_names: Vec<String> = acts.iter().map(|a| a.name.clone()).collect();
@@ -599,11 +680,14 @@ pub fn run_endpoint(
             input_channel: lcm.input_channel.clone(),
             estop_channel: lcm.estop_channel.clone(),
             control_channel: lcm.control_channel.clone(),
-            q_names: m.q_names.clone(),
-            v_names: m.v_names.clone(),
+            q_names: q_names.clone(),
+            v_names: v_names.clone(),
             actuator_names: actuator_names.clone(),
             actuated_v,
             renames: lcm.names.clone(),
+            object_channel: lcm.object_channel.clone(),
+            objects,
+            object_timeout: lcm.safety.object_timeout,
         },
         SupervisorConfig {
             u_min: acts.iter().map(|a| a.torque_min()).collect(),
@@ -620,7 +704,7 @@ pub fn run_endpoint(
     .map_err(link_err)?;
     let mut rec = match log {
         Some(p) => Some(
-            EndpointLog::create(p, task, &m.q_names, &m.v_names, &actuator_names, config)
+            EndpointLog::create(p, task, &q_names, &v_names, &actuator_names, config)
                 .map_err(|e| TaskError::Setup(format!("log: {e}")))?,
         ),
         None => None,
@@ -641,6 +725,7 @@ pub fn run_endpoint(
         tick_compute: Percentiles::default(),
         deadline_misses: 0,
         state_age: Percentiles::default(),
+        object_state_age: None,
         link: LinkStats::default(),
         rejected: Rejections::default(),
         clamped_ticks: 0,
@@ -652,6 +737,7 @@ pub fn run_endpoint(
     };
     let mut osc_msg = OscOutput::default();
     let (mut jitter, mut compute, mut ages) = (Vec::new(), Vec::new(), Vec::new());
+    let mut object_ages = Vec::new();
     let mut commanded = vec![0.0; actuator_names.len()];
     let mut log_error: Option<String> = None;
     let start = Instant::now();
@@ -719,6 +805,9 @@ pub fn run_endpoint(
         jitter.push(late);
         compute.push(took);
         ages.push(age);
+        if let Some(a) = link.object_ages().flatten().reduce(f64::max) {
+            object_ages.push(a);
+        }
         let events: Vec<SupEvent> = link.supervisor_mut().take_events().collect();
         let safe = link.supervisor().safe_mode().is_some();
         for e in &events {
@@ -775,6 +864,9 @@ pub fn run_endpoint(
     s.tick_jitter = percentiles(&mut jitter);
     s.tick_compute = percentiles(&mut compute);
     s.state_age = percentiles(&mut ages);
+    if !object_ages.is_empty() {
+        s.object_state_age = Some(percentiles(&mut object_ages));
+    }
     s.link = link.stats;
     let sup = link.supervisor();
     s.rejected = sup.rejected;

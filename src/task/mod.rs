@@ -16,6 +16,7 @@ pub mod run;
 pub mod running;
 pub mod timing;
 pub mod tray;
+pub mod tray_thread;
 pub mod walk;
 
 use crate::config::{self, ContactLawKind, LoadedTask, ObjectShape, RobotConfig, WorldConfig};

@@ -10,6 +10,12 @@
 //!   (or its measured wall time with `measured_latency`); the next solve starts when the last one
 //!   has finished (dairlib's tray controller runs C3 as fast as it can). The solve itself runs
 //!   in the tick that starts it, so a run is deterministic.
+//! - **Against a robot** (`ctl run --endpoint`, [`Controller::use_wall_clock`]): the MPC runs
+//!   in a thread of its own (`super::tray_thread`), off the 1 kHz loop; a plan is taken at the
+//!   first tick after its solve has finished and no earlier than `solve_latency` after the
+//!   solve's start, so the plans keep the timing of the simulated clock whenever the solver is
+//!   faster (`measured_latency`: as soon as it has finished). The tray's pose comes as
+//!   `lcmt_object_state` (`crate::endpoint::robot`).
 //! - **Latency compensation** (eq. 5.12, c3.md 6.2): with τ̄ the filtered average solve time
 //!   (`τ̄ ← (1 − α) t + α τ̄`), a solve starts from the previous plan's state at `t + τ̄` for the
 //!   end effector only (position and velocity), saturated to `a·dt²` / `a·dt` around the
@@ -32,6 +38,7 @@
 
 use super::controller::Controller;
 use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings};
+use super::tray_thread::SolveResult;
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, TrayControllerConfig};
 use crate::control::c3::tray::{NQ, NU, NX};
@@ -161,7 +168,14 @@ pub struct TrayController {
     /// Plant indices of the tray's first position / velocity coordinate.
     tray_q: usize,
     tray_v: usize,
-    mpc: TrayMpc,
+    /// The MPC, solved inline on the simulated clock; `None` once moved into `thread`.
+    mpc: Option<TrayMpc>,
+    /// The MPC's own thread, on the wall clock ([`Controller::use_wall_clock`]).
+    thread: Option<super::tray_thread::MpcThread>,
+    /// Plant time at which the running threaded solve started.
+    thread_started: f64,
+    /// Threaded solves that took longer than the fixed `solve_latency`.
+    solves_over_latency: u64,
     cfg: TrayControllerConfig,
     horizon: usize,
     plan_dt: f64,
@@ -210,6 +224,10 @@ pub struct TrayController {
     /// The LCS state the last solve started from (after eq. 5.12).
     last_x0: Option<DVector<f64>>,
 }
+
+/// A plan's knots ([`TrayController::active_plan`]): the first knot's time (s), the LCS states
+/// and the inputs u_lcs.
+pub type PlanKnots<'a> = (f64, &'a [DVector<f64>], &'a [Vector3<f64>]);
 
 /// An end-effector trajectory for [`TrayController::track`]: time (s) to position (m), velocity
 /// (m/s) and the force target λ_ee (N, what the plate exerts on what it carries).
@@ -371,7 +389,10 @@ pub fn build(
         n_lambda,
         ee_mass,
         gravity,
-        mpc,
+        mpc: Some(mpc),
+        thread: None,
+        thread_started: 0.0,
+        solves_over_latency: 0,
         cfg: tcfg,
         targets,
         current: 0,
@@ -457,19 +478,60 @@ impl TrayController {
         }
     }
 
-    /// Starts a solve at time `t` from the measured LCS state `x`.
+    /// Starts a solve at time `t` from the measured LCS state `x`: inline, with its latency
+    /// modeled, or in the MPC's thread.
     fn start_solve(&mut self, t: f64, mut x: DVector<f64>) {
         self.predict(t, &mut x);
         self.last_x0 = Some(x.clone());
+        if let Some(th) = self.thread.as_mut() {
+            let x_des = self.targets[self.current].x_des.clone();
+            if th.start(x, x_des) {
+                self.thread_started = t;
+            }
+            return;
+        }
+        let Some(mpc) = self.mpc.as_mut() else {
+            return;
+        };
         let wall = Instant::now();
-        let result = self.mpc.solve(&x).map(|p| (p.z.clone(), p.fallback));
+        let result = mpc
+            .solve(&x)
+            .map(|p| (p.z.clone(), p.fallback))
+            .map_err(|e| e.to_string());
         let elapsed = wall.elapsed().as_secs_f64();
-        self.solve_wall.push(elapsed);
         let latency = if self.cfg.measured_latency {
             elapsed.max(1e-4)
         } else {
             self.cfg.solve_latency
         };
+        self.finish_solve(t, elapsed, latency, result);
+    }
+
+    /// Takes a threaded solve that has finished by `t`. With `measured_latency` its plan is
+    /// available from now; else from `solve_latency` after its start, as on the simulated
+    /// clock (the plan timing the gains were tuned with), or from now if it took longer.
+    fn poll_thread(&mut self, t: f64) {
+        let Some(done) = self.thread.as_mut().and_then(|th| th.poll()) else {
+            return;
+        };
+        let started = self.thread_started;
+        let took = (t - started).max(1e-4);
+        let latency = if self.cfg.measured_latency {
+            took
+        } else {
+            if took > self.cfg.solve_latency {
+                self.solves_over_latency += 1;
+            }
+            took.max(self.cfg.solve_latency)
+        };
+        self.finish_solve(started, done.wall, latency, done.result);
+    }
+
+    /// The bookkeeping of a solve that started at `t`, took `wall` s of wall time and whose
+    /// plan is available `latency` s after `t`: the filtered solve time τ̄, the next solve's
+    /// time and the plan, time-parameterised from `t + τ̄` (5.5.4).
+    fn finish_solve(&mut self, t: f64, wall: f64, latency: f64, result: SolveResult) {
+        self.solve_wall.push(wall);
         let alpha = self.cfg.solve_time_filter_alpha;
         self.tau_bar = if self.tau_bar <= 0.0 {
             latency
@@ -525,10 +587,11 @@ impl TrayController {
                 self.current += 1;
                 self.within_since = None;
                 self.records[self.current] = TargetRecord::given(Some(t));
-                // set_target only fails on a wrong length, which build rules out.
-                let _ = self
-                    .mpc
-                    .set_target(self.targets[self.current].x_des.clone());
+                // set_target only fails on a wrong length, which build rules out. The MPC's
+                // thread takes the target with each solve.
+                if let Some(mpc) = self.mpc.as_mut() {
+                    let _ = mpc.set_target(self.targets[self.current].x_des.clone());
+                }
             }
         } else {
             self.within_since = None;
@@ -577,14 +640,20 @@ impl TrayController {
         self.last_t = t;
         let quat = self.last_tray_quat;
         self.update_target(t, &tray, &quat);
-        // The MPC on the simulated clock.
+        // The MPC: on the simulated clock, or its thread's finished solve.
+        self.poll_thread(t);
         if let Some((ready, _)) = &self.pending {
             if t + 1e-9 >= *ready {
                 self.active = self.pending.take().map(|(_, p)| p);
                 self.plans_used += 1;
             }
         }
-        if self.ee_override.is_none() && self.pending.is_none() && t + 1e-9 >= self.next_solve_at {
+        let thread_busy = self.thread.as_ref().is_some_and(|th| th.busy());
+        if self.ee_override.is_none()
+            && self.pending.is_none()
+            && !thread_busy
+            && t + 1e-9 >= self.next_solve_at
+        {
             self.start_solve(t, x.clone());
         }
         // References from the plan (or the fixed trajectory of `track`).
@@ -699,7 +768,23 @@ impl TrayController {
     /// The LCS state the last MPC solve started from (Diss. 5.4.1 order, after the eq. 5.12
     /// prediction) and that solve's MPC (its LCS, plan and statistics), for diagnostics.
     pub fn last_solve(&self) -> Option<(&DVector<f64>, &TrayMpc)> {
-        self.last_x0.as_ref().map(|x| (x, &self.mpc))
+        self.last_x0.as_ref().zip(self.mpc.as_ref())
+    }
+
+    /// The plan in use: its first knot's time (s), the end-effector/tray states and the inputs
+    /// u_lcs of its knots.
+    pub fn active_plan(&self) -> Option<PlanKnots<'_>> {
+        self.active.as_ref().map(|p| (p.t0, &p.x[..], &p.u[..]))
+    }
+
+    /// Plans taken into use so far.
+    pub fn plans_used(&self) -> u64 {
+        self.plans_used
+    }
+
+    /// Whether the MPC runs in a thread of its own ([`Controller::use_wall_clock`]).
+    pub fn threaded(&self) -> bool {
+        self.thread.is_some()
     }
 }
 
@@ -708,10 +793,34 @@ impl Controller for TrayController {
         let start = Instant::now();
         let solves = self.solve_wall.len();
         self.tick_inner(obs);
-        let mpc: f64 = self.solve_wall[solves..].iter().sum();
+        // Inline solves stand for the MPC's own process; threaded ones are not in the tick.
+        let mpc: f64 = if self.thread.is_some() {
+            0.0
+        } else {
+            self.solve_wall[solves..].iter().sum()
+        };
         self.tick_times
             .record((start.elapsed().as_secs_f64() - mpc).max(0.0));
         &self.u
+    }
+
+    /// Moves the MPC into its own thread. A solve starts from the state of the tick that
+    /// starts it, and its plan is taken at the first tick after it has finished, no earlier
+    /// than `solve_latency` after its start (with `measured_latency`: as soon as it has
+    /// finished, and the next solve starts at once).
+    fn use_wall_clock(&mut self) {
+        if self.thread.is_some() {
+            return;
+        }
+        let Some(mpc) = self.mpc.take() else { return };
+        match super::tray_thread::MpcThread::spawn(mpc) {
+            Ok(th) => self.thread = Some(th),
+            Err(e) => {
+                self.mpc_errors += 1;
+                self.first_error
+                    .get_or_insert(format!("cannot start the C3 thread: {e}"));
+            }
+        }
     }
 
     fn diagnostics(&self) -> Option<super::controller::TickDiagnostics<'_>> {
@@ -755,12 +864,18 @@ impl Controller for TrayController {
                 "solves": self.solve_wall.len(),
                 "plans_used": self.plans_used,
                 "plan_rate_hz": self.plans_used as f64 / sim_time,
-                "latency_model": if self.cfg.measured_latency { "measured".to_string() } else { format!("fixed {} s", self.cfg.solve_latency) },
+                "latency_model": match (self.cfg.measured_latency, self.thread.is_some()) {
+                    (true, false) => "measured".to_string(),
+                    (true, true) => "measured, C3 thread".to_string(),
+                    (false, false) => format!("fixed {} s", self.cfg.solve_latency),
+                    (false, true) => format!("at least {} s, C3 thread", self.cfg.solve_latency),
+                },
                 "filtered_solve_time": self.tau_bar,
                 "solve_wall_ms": { "p50": pick(0.5), "p99": pick(0.99), "max": pick(1.0) },
                 "errors": self.mpc_errors,
                 "first_error": self.first_error,
                 "fallback_plans": self.mpc_fallbacks,
+                "solves_over_latency": self.solves_over_latency,
                 "ee_predictions": self.predictions,
                 "ee_predictions_saturated": self.prediction_saturated,
             },

@@ -5,7 +5,7 @@
 //!
 //! Implements ecosystem.md §1 (wire format §1.2-1.4, fingerprints §1.5, golden vectors §1.6,
 //! dairlib types §1.7, single-host multicast §1.8), byte-compatible with liblcm 1.5.3 and
-//! dairlib's `lcmt_robot_output`, `lcmt_robot_input` and `lcmt_osc_output`, so `ctl` can be
+//! dairlib's `lcmt_robot_output`, `lcmt_robot_input`, `lcmt_object_state` and `lcmt_osc_output`, so `ctl` can be
 //! any process of the lab's LCM stack (Diss. 3.4.4, 5.6).
 
 pub mod codec;
@@ -18,5 +18,6 @@ pub mod udpm;
 pub use codec::{DecodeError, EncodeError};
 pub use transport::{Lcm, Received, TransportError, Url};
 pub use types::{
-    LcmMessage, OscOutput, OscQpOutput, OscTrackingData, RobotInput, RobotOutput, SupervisorCommand,
+    LcmMessage, ObjectState, OscOutput, OscQpOutput, OscTrackingData, RobotInput, RobotOutput,
+    SupervisorCommand,
 };

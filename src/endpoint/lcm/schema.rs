@@ -315,6 +315,23 @@ pub static OSC_OUTPUT: TypeDef = TypeDef {
     ],
 };
 
+/// `dairlib.lcmt_object_state` (DAIRLab/dairlib:lcmtypes/lcmt_object_state.lcm): the pose and
+/// twist of one tracked object (the tray of Diss. ch. 5, from its AprilTags, 5.6.1). No names:
+/// a free body's coordinates in Drake's order, `position = [qw, qx, qy, qz, x, y, z]`,
+/// `velocity = [wx, wy, wz, vx, vy, vz]`, angular and linear velocity in the world frame.
+pub static OBJECT_STATE: TypeDef = TypeDef {
+    package: "dairlib",
+    name: "lcmt_object_state",
+    members: &[
+        scalar("utime", Prim::Int64),
+        scalar("object_name", Prim::String),
+        scalar("num_positions", Prim::Int32),
+        scalar("num_velocities", Prim::Int32),
+        array("position", Prim::Double, &[Dim::Var("num_positions")]),
+        array("velocity", Prim::Double, &[Dim::Var("num_velocities")]),
+    ],
+};
+
 /// `ctl.lcmt_supervisor_command`: a command to the safety supervisor, on its control channel
 /// (`command = "clear"` leaves safe mode) or its e-stop channel (any valid message trips it).
 /// Not a dairlib type.
@@ -345,6 +362,9 @@ mod tests {
         assert_eq!(OSC_QP_OUTPUT.fingerprint(), 0xc2b3_2a91_c246_a7b7);
         assert_eq!(OSC_TRACKING_DATA.base_hash(), 0x3453_b5e3_b482_0606);
         assert_eq!(OSC_TRACKING_DATA.fingerprint(), 0x68a7_6bc7_6904_0c0c);
+        // lcm-gen 1.5.3 (`--python`) of DAIRLab/dairlib:lcmtypes/lcmt_object_state.lcm.
+        assert_eq!(OBJECT_STATE.base_hash(), 0x0327_0ae9_abb3_a1c9);
+        assert_eq!(OBJECT_STATE.fingerprint(), 0x064e_15d3_5767_4392);
     }
 
     #[test]

@@ -413,6 +413,52 @@ impl LcmMessage for OscOutput {
     }
 }
 
+/// `dairlib.lcmt_object_state`: one object's pose and twist (free-body order, see
+/// [`schema::OBJECT_STATE`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ObjectState {
+    /// Time stamp of the measurement (µs).
+    pub utime: i64,
+    /// Which object (`[[world.objects]]` name).
+    pub object_name: String,
+    /// `[qw, qx, qy, qz, x, y, z]` (m).
+    pub position: Vec<f64>,
+    /// `[wx, wy, wz, vx, vy, vz]` (rad/s, m/s), world frame.
+    pub velocity: Vec<f64>,
+}
+
+impl LcmMessage for ObjectState {
+    fingerprint!(schema::OBJECT_STATE);
+
+    fn encode_into(&self, buf: &mut Vec<u8>) -> Result<(), EncodeError> {
+        let np = count(&[("position", self.position.len())])?;
+        let nv = count(&[("velocity", self.velocity.len())])?;
+        let mut w = Writer { buf };
+        w.u64(Self::fingerprint());
+        w.i64(self.utime);
+        w.string("object_name", &self.object_name)?;
+        w.i32(np);
+        w.i32(nv);
+        w.f64s(&self.position);
+        w.f64s(&self.velocity);
+        Ok(())
+    }
+
+    fn decode_into(&mut self, bytes: &[u8]) -> Result<(), DecodeError> {
+        let mut r = Reader::new(bytes);
+        fp_check::<Self>(&mut r)?;
+        self.utime = r.i64("utime")?;
+        r.string_into("object_name", &mut self.object_name)?;
+        let np = r.i32("num_positions")?;
+        let nv = r.i32("num_velocities")?;
+        let np = r.check_count("num_positions", np, 8)?;
+        let nv = r.check_count("num_velocities", nv, 8)?;
+        r.f64s("position", np, &mut self.position)?;
+        r.f64s("velocity", nv, &mut self.velocity)?;
+        r.finish()
+    }
+}
+
 /// `ctl.lcmt_supervisor_command`: `command` is `"clear"` (leave safe mode) on the control
 /// channel, anything on the e-stop channel.
 #[derive(Debug, Clone, Default, PartialEq)]

@@ -1,0 +1,137 @@
+//! The tray's C3 MPC in a thread of its own, for runs on the wall clock against a robot
+//! (`ctl run --endpoint`; [`super::controller::Controller::use_wall_clock`]).
+//!
+//! On the simulated clock the tray controller solves inline and models the solve's latency
+//! (`super::tray`, architecture.md "Time"). Against a robot the 1 kHz loop cannot wait for a
+//! 1-7 ms solve, so the solves run beside it, as in dairlib's hardware setup (Diss. 5.6: the C3
+//! process gives a new plan at 30-60 Hz beside the 1 kHz OSC): the control loop sends the
+//! starting state and the current target, keeps ticking on the plan it has, and takes the new
+//! plan at the first tick after the solve has finished. The thread owns the MPC, so its warm
+//! starts (Diss. 5.5.3) carry over between solves as inline.
+
+use crate::control::c3::tray_mpc::TrayMpc;
+use nalgebra::DVector;
+use std::sync::mpsc::{channel, Receiver, Sender, TryRecvError};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+/// A solve request: the starting LCS state and the desired state.
+struct Job {
+    x0: DVector<f64>,
+    x_des: DVector<f64>,
+}
+
+/// A solve's outcome: the plan's knots `z_k = [x_k, λ_k, u_k]` and whether C3 fell back to an
+/// earlier plan, or the solver's error.
+pub type SolveResult = Result<(Vec<DVector<f64>>, bool), String>;
+
+/// A finished solve.
+#[derive(Debug)]
+pub struct Solved {
+    /// What it gave.
+    pub result: SolveResult,
+    /// Wall time of the solve (s).
+    pub wall: f64,
+}
+
+/// The MPC thread and its two channels.
+#[derive(Debug)]
+pub struct MpcThread {
+    jobs: Option<Sender<Job>>,
+    done: Receiver<Solved>,
+    handle: Option<JoinHandle<()>>,
+    busy: bool,
+}
+
+impl MpcThread {
+    /// Moves `mpc` into a new thread.
+    pub fn spawn(mut mpc: TrayMpc) -> std::io::Result<Self> {
+        let (jobs, rx) = channel::<Job>();
+        let (tx, done) = channel::<Solved>();
+        let handle = std::thread::Builder::new()
+            .name("tray-c3".into())
+            .spawn(move || {
+                for job in rx {
+                    let start = Instant::now();
+                    let result = match mpc.set_target(job.x_des) {
+                        Ok(()) => mpc
+                            .solve(&job.x0)
+                            .map(|p| (p.z.clone(), p.fallback))
+                            .map_err(|e| e.to_string()),
+                        Err(e) => Err(e.to_string()),
+                    };
+                    let wall = start.elapsed().as_secs_f64();
+                    if tx.send(Solved { result, wall }).is_err() {
+                        return;
+                    }
+                }
+            })?;
+        Ok(Self {
+            jobs: Some(jobs),
+            done,
+            handle: Some(handle),
+            busy: false,
+        })
+    }
+
+    /// Whether a solve is running.
+    pub fn busy(&self) -> bool {
+        self.busy
+    }
+
+    /// Starts a solve from `x0` toward `x_des`. Returns `false` (and starts nothing) if one is
+    /// running or the thread has ended.
+    pub fn start(&mut self, x0: DVector<f64>, x_des: DVector<f64>) -> bool {
+        if self.busy {
+            return false;
+        }
+        let sent = self
+            .jobs
+            .as_ref()
+            .is_some_and(|j| j.send(Job { x0, x_des }).is_ok());
+        self.busy = sent;
+        sent
+    }
+
+    /// The finished solve, if there is one (never blocks).
+    pub fn poll(&mut self) -> Option<Solved> {
+        match self.done.try_recv() {
+            Ok(s) => {
+                self.busy = false;
+                Some(s)
+            }
+            Err(TryRecvError::Empty) => None,
+            Err(TryRecvError::Disconnected) => {
+                // The thread ended (a panic in the solver): report it once as a failed solve.
+                if self.busy {
+                    self.busy = false;
+                    Some(Solved {
+                        result: Err("the C3 thread stopped".into()),
+                        wall: 0.0,
+                    })
+                } else {
+                    None
+                }
+            }
+        }
+    }
+
+    /// Waits for the running solve (tests).
+    pub fn wait(&mut self) -> Option<Solved> {
+        if !self.busy {
+            return None;
+        }
+        self.busy = false;
+        self.done.recv().ok()
+    }
+}
+
+impl Drop for MpcThread {
+    fn drop(&mut self) {
+        // Closing the job channel ends the thread after its current solve.
+        self.jobs = None;
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
