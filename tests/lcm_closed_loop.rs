@@ -1051,6 +1051,30 @@ fn object_states_are_checked_and_required() {
     assert_eq!(obs.q.as_slice()[nq + 4..], [1.0, 2.0, 3.0]);
     assert_eq!(obs.v.as_slice()[nv..], [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
     assert_eq!(obs.q.as_slice()[..nq], [0.1, 0.2]);
+    // A pose-only tracker (no velocities): the last two frames' finite difference, here
+    // 0.1 s apart, the box moved by [0.05, -0.02, 0] and turned 0.1 rad about world z.
+    let (c, s_) = (0.05f64.cos(), 0.05f64.sin());
+    let first = ObjectState {
+        utime: 1_000_000,
+        object_name: "box".into(),
+        position: vec![1.0, 0.0, 0.0, 0.0, 1.0, 2.0, 3.0],
+        velocity: vec![],
+    };
+    let second = ObjectState {
+        utime: 1_100_000,
+        position: vec![c, 0.0, 0.0, s_, 1.05, 1.98, 3.0],
+        ..first.clone()
+    };
+    bus.publish("O", &first).unwrap();
+    bus.publish("O", &second).unwrap();
+    link.poll().unwrap();
+    let v = link.observation().v.as_slice()[nv..].to_vec();
+    let want = [0.0, 0.0, 1.0, 0.5, -0.2, 0.0];
+    for k in 0..6 {
+        assert!((v[k] - want[k]).abs() < 1e-9, "estimated twist {v:?}");
+    }
+    // Two estimates: `first` was differentiated against the earlier (full) message's pose.
+    assert_eq!(link.stats.object_velocity_estimates, 2);
     // Fresh robot states but no new box pose: safe mode once it is older than 50 ms.
     let start = Instant::now();
     while link.supervisor().safe_mode().is_none() && start.elapsed() < Duration::from_secs(1) {

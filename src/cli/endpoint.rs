@@ -44,6 +44,10 @@ pub struct ServeArgs {
     /// Rate of the tracked objects' states (Hz; default the robot's `lcm.object_rate`).
     #[arg(long)]
     object_rate: Option<f64>,
+    /// Publish the objects' poses without velocities (a pose-only tracker such as AprilTags;
+    /// the controller differentiates them).
+    #[arg(long)]
+    object_pose_only: bool,
     /// Folder in which the run folder is made.
     #[arg(long, default_value = "runs")]
     out: PathBuf,
@@ -155,6 +159,7 @@ pub fn serve(args: ServeArgs) -> ExitCode {
         drop_states: args.drop_states,
         state_delay: args.delay_states,
         object_rate: args.object_rate,
+        object_pose_only: args.object_pose_only,
     };
     let result = endpoint::serve_sim(&task, &opts, &mut log);
     let (mut s, _sim) = match result {
@@ -288,8 +293,13 @@ fn print_endpoint(s: &EndpointSummary) {
     );
     if let Some(a) = &s.object_state_age {
         println!(
-            "  {} object states (`lcmt_object_state`), age p50 {:.0} ms / p99 {:.0} ms / max {:.0} ms",
+            "  {} object states (`lcmt_object_state`{}), age p50 {:.0} ms / p99 {:.0} ms / max {:.0} ms",
             s.link.object_states,
+            if s.link.object_velocity_estimates > 0 {
+                ", velocities differentiated from the poses"
+            } else {
+                ""
+            },
             a.p50_us * 1e-3,
             a.p99_us * 1e-3,
             a.max_us * 1e-3

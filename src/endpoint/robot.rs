@@ -14,7 +14,9 @@
 //! one message per object told apart by `object_name`; [`RobotLink`] writes each into the
 //! plant coordinates of that object (a free body: 7 positions, 6 velocities), holds the newest
 //! between messages, waits for the first of each before the first tick, and trips the
-//! supervisor when one is older than its timeout.
+//! supervisor when one is older than its timeout. A message without velocities (a pose-only
+//! tracker, as AprilTags are) gets the finite difference of the object's last two poses
+//! ([`pose_velocity`]).
 //!
 //! [`RobotLink`] implements [`Plant`], so a pipeline can run against it as against the
 //! simulator; time is the robot's clock (`utime`), as dairlib's controllers use it.
@@ -122,6 +124,27 @@ pub struct TrackedObject {
     pub v_index: usize,
 }
 
+/// The twist `[ω, v]` (world frame) that takes a free body from pose `p0` to pose `p1`
+/// (`[qw, qx, qy, qz, x, y, z]`, unit quaternions) in `dt` s: `v = Δp / dt`, and
+/// `ω = θ a / dt` for the shortest rotation `q1 q0⁻¹ = (cos θ/2, a sin θ/2)`.
+pub fn pose_velocity(p0: &[f64; 7], p1: &[f64; 7], dt: f64) -> [f64; 6] {
+    use nalgebra::{Quaternion, UnitQuaternion};
+    let q = |p: &[f64; 7]| UnitQuaternion::new_normalize(Quaternion::new(p[0], p[1], p[2], p[3]));
+    let mut dq = (q(p1) * q(p0).inverse()).into_inner();
+    if dq.w < 0.0 {
+        dq = -dq;
+    }
+    let w = UnitQuaternion::new_unchecked(dq).scaled_axis() / dt;
+    [
+        w.x,
+        w.y,
+        w.z,
+        (p1[4] - p0[4]) / dt,
+        (p1[5] - p0[5]) / dt,
+        (p1[6] - p0[6]) / dt,
+    ]
+}
+
 /// How far an object's quaternion may be from unit norm before its message is rejected (the
 /// accepted ones are normalized).
 const OBJECT_QUATERNION_TOLERANCE: f64 = 1e-3;
@@ -180,6 +203,8 @@ pub struct LinkStats {
     pub object_states: u64,
     /// Object states of objects this link does not track (ignored).
     pub untracked_object_states: u64,
+    /// Object velocities estimated from poses (messages without velocities).
+    pub object_velocity_estimates: u64,
 }
 
 struct Agreed {
@@ -202,6 +227,8 @@ pub struct RobotLink {
     state_utime: i64,
     obj_msg: ObjectState,
     object_at: Vec<Option<Instant>>,
+    /// Per tracked object: the last pose and its time stamp (µs), for pose-only trackers.
+    prev_pose: Vec<Option<(i64, [f64; 7])>>,
     joint_v: Vec<f64>,
     out: Vec<f64>,
     input: RobotInput,
@@ -241,6 +268,7 @@ impl RobotLink {
             state_utime: 0,
             obj_msg: ObjectState::default(),
             object_at: vec![None; cfg.objects.len()],
+            prev_pose: vec![None; cfg.objects.len()],
             joint_v: vec![0.0; n],
             out: vec![0.0; n],
             input: RobotInput {
@@ -383,7 +411,8 @@ impl RobotLink {
             self.stats.untracked_object_states += 1;
             return;
         };
-        if m.position.len() != 7 || m.velocity.len() != 6 {
+        // Six velocities, or none: a pose-only tracker (AprilTags), differentiated below.
+        if m.position.len() != 7 || !(m.velocity.len() == 6 || m.velocity.is_empty()) {
             return self.sup.reject(Rejection::Length);
         }
         if !m.position.iter().chain(&m.velocity).all(|x| x.is_finite()) {
@@ -394,16 +423,32 @@ impl RobotLink {
             return self.sup.reject(Rejection::Quaternion);
         }
         let o = &self.cfg.objects[k];
-        for i in 0..7 {
-            self.obs.q[o.q_index + i] = if i < 4 {
+        let mut pose = [0.0; 7];
+        for (i, p) in pose.iter_mut().enumerate() {
+            *p = if i < 4 {
                 m.position[i] / norm
             } else {
                 m.position[i]
             };
         }
-        for i in 0..6 {
-            self.obs.v[o.v_index + i] = m.velocity[i];
+        self.obs.q.rows_mut(o.q_index, 7).copy_from_slice(&pose);
+        if m.velocity.is_empty() {
+            // The finite difference over the last two frames; zero until there are two, and
+            // the previous estimate for a repeated time stamp.
+            if let Some((t0, p0)) = self.prev_pose[k] {
+                if m.utime > t0 {
+                    let w = pose_velocity(&p0, &pose, (m.utime - t0) as f64 * 1e-6);
+                    self.obs.v.rows_mut(o.v_index, 6).copy_from_slice(&w);
+                    self.stats.object_velocity_estimates += 1;
+                }
+            }
+        } else {
+            self.obs
+                .v
+                .rows_mut(o.v_index, 6)
+                .copy_from_slice(&m.velocity);
         }
+        self.prev_pose[k] = Some((m.utime, pose));
         self.object_at[k] = Some(Instant::now());
         self.stats.object_states += 1;
     }
@@ -670,7 +715,7 @@ impl RobotServer {
     }
 
     /// Publishes the state of the free body `name` at time `t` (s): `q = [qw, qx, qy, qz, x,
-    /// y, z]`, `v = [wx, wy, wz, vx, vy, vz]` (world frame).
+    /// y, z]`, `v = [wx, wy, wz, vx, vy, vz]` (world frame), or `v` empty for a pose only.
     pub fn publish_object(
         &mut self,
         t: f64,
@@ -751,6 +796,30 @@ impl RobotServer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pose_velocity_inverts_a_constant_twist() {
+        use nalgebra::{UnitQuaternion, Vector3};
+        let w = Vector3::new(0.3, -1.2, 2.0);
+        let v = [0.5, -0.25, 0.1];
+        let dt = 0.1;
+        let q0 = UnitQuaternion::from_euler_angles(0.2, -0.4, 2.9);
+        // World-frame ω: q1 = exp(ω dt) q0; negate q1 to check the double cover.
+        let q1 = UnitQuaternion::from_scaled_axis(w * dt) * q0;
+        let pose = |q: &UnitQuaternion<f64>, s: f64, x: [f64; 3]| {
+            [s * q.w, s * q.i, s * q.j, s * q.k, x[0], x[1], x[2]]
+        };
+        let p0 = pose(&q0, 1.0, [0.7, 0.0, 0.49]);
+        let x1 = [0.7 + v[0] * dt, v[1] * dt, 0.49 + v[2] * dt];
+        for sign in [1.0, -1.0] {
+            let est = pose_velocity(&p0, &pose(&q1, sign, x1), dt);
+            for k in 0..3 {
+                assert!((est[k] - w[k]).abs() < 1e-9, "{est:?}");
+                assert!((est[3 + k] - v[k]).abs() < 1e-9, "{est:?}");
+            }
+        }
+        assert_eq!(pose_velocity(&p0, &p0, dt), [0.0; 6]);
+    }
 
     #[test]
     fn name_mismatch_lists_missing_and_unknown() {

@@ -72,6 +72,8 @@ pub struct ServeOptions {
     pub state_delay: f64,
     /// Rate of the objects' states (Hz), instead of the robot's `lcm.object_rate`.
     pub object_rate: Option<f64>,
+    /// Publish the objects' poses without velocities, as a pose-only tracker (AprilTags) does.
+    pub object_pose_only: bool,
 }
 
 impl ServeOptions {
@@ -85,6 +87,7 @@ impl ServeOptions {
             drop_states: 0.0,
             state_delay: 0.0,
             object_rate: None,
+            object_pose_only: false,
         }
     }
 }
@@ -207,10 +210,12 @@ pub fn serve_sim(
         .map(|b| (b.name.clone(), b.q_idx, b.v_idx))
         .collect();
     let object_every = ((1.0 / object_rate / dt).round() as u64).max(1);
+    let pose_only = opts.object_pose_only;
     let publish_objects = |server: &mut RobotServer, sim: &Simulator| {
         let (q, v) = (sim.q().as_slice(), sim.v().as_slice());
         for (name, iq, iv) in &objects {
-            server.publish_object(sim.time(), name, &q[*iq..iq + 7], &v[*iv..iv + 6])?;
+            let v = if pose_only { &[][..] } else { &v[*iv..iv + 6] };
+            server.publish_object(sim.time(), name, &q[*iq..iq + 7], v)?;
         }
         Ok::<(), crate::endpoint::robot::LinkError>(())
     };
