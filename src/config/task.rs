@@ -76,6 +76,24 @@ pub struct SimSettings {
     /// the constant torque limits, e.g. to separate the curve's effect in a study.
     #[serde(default = "yes")]
     pub torque_speed: bool,
+    /// How the controller observes the free `[[world.objects]]` (`[sim.object_tracking]`):
+    /// absent, their exact state every tick; else as a motion-capture system reports them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub object_tracking: Option<ObjectTracking>,
+}
+
+/// `[sim.object_tracking]`: the free objects' pose (and twist) sampled at `rate` and held in
+/// between, as a motion-capture system gives them (Diss. 5.6.1: AprilTags at 10 Hz), the
+/// in-process counterpart of serve-sim's `lcmt_object_state` at `lcm.object_rate`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObjectTracking {
+    /// Sampling rate (Hz), > 0.
+    pub rate: f64,
+    /// Poses only: the twist is the finite difference of the last two samples (as the robot
+    /// link computes it for pose-only trackers).
+    #[serde(default)]
+    pub pose_only: bool,
 }
 
 fn default_dt() -> f64 {
@@ -88,6 +106,7 @@ impl Default for SimSettings {
             dt: default_dt(),
             seed: 0,
             torque_speed: true,
+            object_tracking: None,
         }
     }
 }
@@ -858,6 +877,9 @@ fn check_plain_fields(t: &TaskConfig, c: &mut Checker) {
     }
     c.positive(kp!["duration"], t.duration);
     c.positive(kp!["sim", "dt"], t.sim.dt);
+    if let Some(o) = &t.sim.object_tracking {
+        c.positive(kp!["sim", "object_tracking", "rate"], o.rate);
+    }
     if t.sim.dt > 0.0 && t.duration > 0.0 && t.sim.dt > t.duration {
         c.value(
             kp!["sim", "dt"],

@@ -203,6 +203,28 @@ fn override_values_are_checked_like_file_values() {
 }
 
 #[test]
+fn object_tracking_is_read_and_checked() {
+    let t = load_task(
+        repo("tasks/tray_retrieve.toml"),
+        &set(&[("sim.object_tracking", "{ rate = 10, pose_only = true }")]),
+    )
+    .expect("loads");
+    let o = t.task.sim.object_tracking.expect("set");
+    assert_eq!((o.rate, o.pose_only), (10.0, true));
+    let e = load_task(
+        repo("tasks/tray_retrieve.toml"),
+        &set(&[("sim.object_tracking", "{ rate = 0 }")]),
+    )
+    .expect_err("zero rate");
+    let m = messages(&e);
+    assert!(
+        m.iter()
+            .any(|x| x.contains("object_tracking.rate = 0 is not positive")),
+        "{m:?}"
+    );
+}
+
+#[test]
 fn override_paths_resolve_against_the_current_folder() {
     // Tests run in the package root, so this path is relative to it, not to tasks/.
     let t = load_task(

@@ -16,7 +16,7 @@
 //! between messages, waits for the first of each before the first tick, and trips the
 //! supervisor when one is older than its timeout. A message without velocities (a pose-only
 //! tracker, as AprilTags are) gets the finite difference of the object's last two poses
-//! ([`pose_velocity`]).
+//! ([`free_body_difference`] over their time stamps).
 //!
 //! [`RobotLink`] implements [`Plant`], so a pipeline can run against it as against the
 //! simulator; time is the robot's clock (`utime`), as dairlib's controllers use it.
@@ -26,6 +26,7 @@ use super::lcm::{
     SupervisorCommand, TransportError,
 };
 use super::supervisor::{Rejection, Supervisor, SupervisorConfig};
+use crate::model::integrate::free_body_difference;
 use crate::plant::{Observation, Plant};
 use nalgebra::DVector;
 use std::collections::BTreeMap;
@@ -122,27 +123,6 @@ pub struct TrackedObject {
     pub q_index: usize,
     /// Plant index of its first velocity coordinate (`wx`; 6 in all).
     pub v_index: usize,
-}
-
-/// The twist `[ω, v]` (world frame) that takes a free body from pose `p0` to pose `p1`
-/// (`[qw, qx, qy, qz, x, y, z]`, unit quaternions) in `dt` s: `v = Δp / dt`, and
-/// `ω = θ a / dt` for the shortest rotation `q1 q0⁻¹ = (cos θ/2, a sin θ/2)`.
-pub fn pose_velocity(p0: &[f64; 7], p1: &[f64; 7], dt: f64) -> [f64; 6] {
-    use nalgebra::{Quaternion, UnitQuaternion};
-    let q = |p: &[f64; 7]| UnitQuaternion::new_normalize(Quaternion::new(p[0], p[1], p[2], p[3]));
-    let mut dq = (q(p1) * q(p0).inverse()).into_inner();
-    if dq.w < 0.0 {
-        dq = -dq;
-    }
-    let w = UnitQuaternion::new_unchecked(dq).scaled_axis() / dt;
-    [
-        w.x,
-        w.y,
-        w.z,
-        (p1[4] - p0[4]) / dt,
-        (p1[5] - p0[5]) / dt,
-        (p1[6] - p0[6]) / dt,
-    ]
 }
 
 /// How far an object's quaternion may be from unit norm before its message is rejected (the
@@ -437,8 +417,12 @@ impl RobotLink {
             // the previous estimate for a repeated time stamp.
             if let Some((t0, p0)) = self.prev_pose[k] {
                 if m.utime > t0 {
-                    let w = pose_velocity(&p0, &pose, (m.utime - t0) as f64 * 1e-6);
-                    self.obs.v.rows_mut(o.v_index, 6).copy_from_slice(&w);
+                    let dt = (m.utime - t0) as f64 * 1e-6;
+                    let d = free_body_difference(&p0, &pose);
+                    self.obs
+                        .v
+                        .rows_mut(o.v_index, 6)
+                        .copy_from_slice(&d.map(|x| x / dt));
                     self.stats.object_velocity_estimates += 1;
                 }
             }
@@ -796,30 +780,6 @@ impl RobotServer {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn pose_velocity_inverts_a_constant_twist() {
-        use nalgebra::{UnitQuaternion, Vector3};
-        let w = Vector3::new(0.3, -1.2, 2.0);
-        let v = [0.5, -0.25, 0.1];
-        let dt = 0.1;
-        let q0 = UnitQuaternion::from_euler_angles(0.2, -0.4, 2.9);
-        // World-frame ω: q1 = exp(ω dt) q0; negate q1 to check the double cover.
-        let q1 = UnitQuaternion::from_scaled_axis(w * dt) * q0;
-        let pose = |q: &UnitQuaternion<f64>, s: f64, x: [f64; 3]| {
-            [s * q.w, s * q.i, s * q.j, s * q.k, x[0], x[1], x[2]]
-        };
-        let p0 = pose(&q0, 1.0, [0.7, 0.0, 0.49]);
-        let x1 = [0.7 + v[0] * dt, v[1] * dt, 0.49 + v[2] * dt];
-        for sign in [1.0, -1.0] {
-            let est = pose_velocity(&p0, &pose(&q1, sign, x1), dt);
-            for k in 0..3 {
-                assert!((est[k] - w[k]).abs() < 1e-9, "{est:?}");
-                assert!((est[3 + k] - v[k]).abs() < 1e-9, "{est:?}");
-            }
-        }
-        assert_eq!(pose_velocity(&p0, &p0, dt), [0.0; 6]);
-    }
 
     #[test]
     fn name_mismatch_lists_missing_and_unknown() {

@@ -48,6 +48,16 @@ pub fn integrate_in_place(model: &Model, q: &mut DVector<f64>, v: &DVector<f64>,
     }
 }
 
+/// The displacement `[θ a, Δp]` (world frame) from the free-body pose `p0` to `p1`, each
+/// `[qw, qx, qy, qz, x, y, z]`: `q1 = exp(θ a) q0` by the shortest rotation (either quaternion
+/// sign), `p1 = p0 + Δp`. Divided by a time step it is the twist `[ω, v]` that moves `p0` to `p1`
+/// (a velocity estimate from two poses). Panics if a slice is shorter than 7.
+pub fn free_body_difference(p0: &[f64], p1: &[f64]) -> [f64; 6] {
+    let rot = |p: &[f64]| UnitQuaternion::from_quaternion(Quaternion::new(p[0], p[1], p[2], p[3]));
+    let w = (rot(p1) * rot(p0).inverse()).scaled_axis();
+    [w.x, w.y, w.z, p1[4] - p0[4], p1[5] - p0[5], p1[6] - p0[6]]
+}
+
 /// `v` such that `q0 ⊕ v = q1` (the inverse of [`integrate`] with h = 1).
 pub fn difference(model: &Model, q0: &DVector<f64>, q1: &DVector<f64>) -> DVector<f64> {
     let mut v = DVector::zeros(model.nv);
@@ -55,23 +65,9 @@ pub fn difference(model: &Model, q0: &DVector<f64>, q1: &DVector<f64>) -> DVecto
         let (iq, iv) = (b.q_idx, b.v_idx);
         match b.joint {
             JointKind::Floating => {
-                let a = UnitQuaternion::from_quaternion(Quaternion::new(
-                    q0[iq],
-                    q0[iq + 1],
-                    q0[iq + 2],
-                    q0[iq + 3],
-                ));
-                let c = UnitQuaternion::from_quaternion(Quaternion::new(
-                    q1[iq],
-                    q1[iq + 1],
-                    q1[iq + 2],
-                    q1[iq + 3],
-                ));
-                let w = (c * a.inverse()).scaled_axis();
-                for k in 0..3 {
-                    v[iv + k] = w[k];
-                    v[iv + 3 + k] = q1[iq + 4 + k] - q0[iq + 4 + k];
-                }
+                let d =
+                    free_body_difference(&q0.as_slice()[iq..iq + 7], &q1.as_slice()[iq..iq + 7]);
+                v.rows_mut(iv, 6).copy_from_slice(&d);
             }
             _ => v[iv] = q1[iq] - q0[iq],
         }
@@ -126,4 +122,33 @@ pub fn normalize(model: &Model, q: &mut DVector<f64>) -> f64 {
         }
     }
     worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn free_body_difference_inverts_a_constant_twist() {
+        use nalgebra::{UnitQuaternion, Vector3};
+        let w = Vector3::new(0.3, -1.2, 2.0);
+        let v = [0.5, -0.25, 0.1];
+        let dt = 0.1;
+        let q0 = UnitQuaternion::from_euler_angles(0.2, -0.4, 2.9);
+        // World-frame ω: q1 = exp(ω dt) q0; negate q1 to check the double cover.
+        let q1 = UnitQuaternion::from_scaled_axis(w * dt) * q0;
+        let pose = |q: &UnitQuaternion<f64>, s: f64, x: [f64; 3]| {
+            [s * q.w, s * q.i, s * q.j, s * q.k, x[0], x[1], x[2]]
+        };
+        let p0 = pose(&q0, 1.0, [0.7, 0.0, 0.49]);
+        let x1 = [0.7 + v[0] * dt, v[1] * dt, 0.49 + v[2] * dt];
+        for sign in [1.0, -1.0] {
+            let est = free_body_difference(&p0, &pose(&q1, sign, x1)).map(|x| x / dt);
+            for k in 0..3 {
+                assert!((est[k] - w[k]).abs() < 1e-9, "{est:?}");
+                assert!((est[3 + k] - v[k]).abs() < 1e-9, "{est:?}");
+            }
+        }
+        assert_eq!(free_body_difference(&p0, &p0), [0.0; 6]);
+    }
 }

@@ -586,6 +586,13 @@ pub fn simulate(
         )
     };
     let object_start: Vec<_> = object_q.iter().map(|&iq| object_pose(&q0, iq)).collect();
+    let mut tracker = task.task.sim.object_tracking.map(|o| {
+        let bodies = world.model.bodies[robot_bodies..]
+            .iter()
+            .map(|b| (b.q_idx, b.v_idx))
+            .collect();
+        crate::plant::ObjectTracker::new(o.rate, o.pose_only, bodies)
+    });
     let mut sim = Simulator::new(world, q0, v0).map_err(|e| TaskError::Setup(e.to_string()))?;
     let duration = opts.duration.unwrap_or(task.task.duration);
     let n_steps = (duration / dt).round() as u64;
@@ -639,7 +646,10 @@ pub fn simulate(
             break;
         }
         if k % control_every == 0 {
-            let obs = sim.observe();
+            let mut obs = sim.observe();
+            if let Some(tr) = tracker.as_mut() {
+                tr.apply(&mut obs);
+            }
             let u = ctrl.tick(&obs);
             commanded.copy_from_slice(u);
             sim.command(&commanded);
