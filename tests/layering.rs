@@ -9,12 +9,14 @@ fn allowed() -> BTreeMap<&'static str, &'static [&'static str]> {
     BTreeMap::from([
         ("model", &[][..]),
         ("log", &[][..]),
-        ("plant", &[][..]),
+        // The plant seam's object tracker and the robot link differentiate free-body poses
+        // with the model's manifold difference (`model::integrate::free_body_difference`).
+        ("plant", &["model"][..]),
         ("sim", &["model", "plant"][..]),
         ("control", &["model", "plant"][..]),
         ("reference", &["model"][..]),
         ("config", &[][..]),
-        ("endpoint", &["plant", "log"][..]),
+        ("endpoint", &["plant", "log", "model"][..]),
         (
             "task",
             &[

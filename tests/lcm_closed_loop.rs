@@ -887,7 +887,9 @@ fn tray_retrieve_over_memq_reads_the_tray_from_object_states() {
         connect_timeout: 20.0,
         lost_timeout: 1.0,
     };
-    let c = run_endpoint(&task, &opts, None, "").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let c = run_endpoint(&task, &opts, Some(&log), "").unwrap();
     let (s, sim) = server.join().unwrap().unwrap();
     let report = c.controller.as_ref().expect("controller report");
     let (tray, mpc) = (&report["tray"], &report["mpc"]);
@@ -930,6 +932,20 @@ fn tray_retrieve_over_memq_reads_the_tray_from_object_states() {
             p[ix + k]
         );
     }
+    // The log has the tray states as received, on `/objects`, beside `/state`.
+    let report_log = ctl::log::read_log(&log).unwrap();
+    let count = |t: &str| {
+        report_log
+            .channels
+            .iter()
+            .find(|c| c.topic == t)
+            .map_or(0, |c| c.message_count)
+    };
+    let logged = count("/objects");
+    assert!(
+        logged as f64 >= 0.9 * n as f64 && logged <= n,
+        "{logged} on /objects, {n} received"
+    );
     // And the plans act on it: the tray leaves its start (0.25 m from target 1) toward it.
     let closest = tray["targets"][0]["min_distance"].as_f64().unwrap();
     assert!(closest < 0.2, "target 1 came within {closest} m");

@@ -555,8 +555,21 @@ struct TickRecord {
     deadline_miss: bool,
 }
 
+/// A tracked object's newest state, on `/objects` (in the tick that received it).
+#[derive(Debug, Serialize)]
+struct ObjectRecord {
+    name: String,
+    /// `[qw, qx, qy, qz, x, y, z]`.
+    position: [f64; 7],
+    /// `[wx, wy, wz, vx, vy, vz]`, world frame (differentiated for pose-only messages).
+    velocity: [f64; 6],
+    /// Age by this host's clock at the tick (µs).
+    age_us: f64,
+}
+
 struct EndpointLog {
     rec: Recorder,
+    objects: crate::log::Channel<Json<ObjectRecord>>,
     state: crate::log::Channel<State>,
     cmd: crate::log::Channel<NamedValues>,
     sent: crate::log::Channel<NamedValues>,
@@ -598,6 +611,20 @@ impl EndpointLog {
             )?,
         )?;
         let osc = rec.channel::<Json<OscOutput>>(OSC_TOPIC, osc_output_layout()?)?;
+        let vec7 = serde_json::json!({"type": "array", "items": num});
+        let objects = rec.channel::<Json<ObjectRecord>>(
+            "/objects",
+            JsonLayout::new(
+                "ctl.ObjectState",
+                serde_json::json!({
+                    "type": "object",
+                    "properties": {
+                        "name": {"type": "string"}, "position": vec7, "velocity": vec7,
+                        "age_us": num
+                    }
+                }),
+            )?,
+        )?;
         let events = rec.channel::<Log>(topics::EVENTS, ())?;
         rec.attach(
             "robot.urdf",
@@ -607,6 +634,7 @@ impl EndpointLog {
         rec.attach("resolved.toml", "application/toml", config.as_bytes())?;
         Ok(Self {
             rec,
+            objects,
             state,
             cmd,
             sent,
@@ -666,7 +694,7 @@ pub fn run_endpoint(
     config: &str,
 ) -> Result<EndpointSummary, TaskError> {
     let m = build_model(&task.robot)?;
-    let (q_names, v_names, objects) = endpoint_coordinates(task, &m.q_names, &m.v_names)?;
+    let (q_names, v_names, link_objects) = endpoint_coordinates(task, &m.q_names, &m.v_names)?;
     let (mut ctrl, _) = controller::build_with_start(task, &q_names, &v_names)?;
     ctrl.use_wall_clock();
     let lcm = &task.robot.lcm;
@@ -691,7 +719,7 @@ pub fn run_endpoint(
             actuated_v,
             renames: lcm.names.clone(),
             object_channel: lcm.object_channel.clone(),
-            objects,
+            objects: link_objects.clone(),
             object_timeout: lcm.safety.object_timeout,
         },
         SupervisorConfig {
@@ -748,6 +776,11 @@ pub fn run_endpoint(
     let start = Instant::now();
     let mut next = start;
     let mut last_states = 0;
+    let mut last_objects = 0;
+    let tracked: Vec<(String, usize, usize)> = link_objects
+        .iter()
+        .map(|o| (o.name.clone(), o.q_index, o.v_index))
+        .collect();
     loop {
         let now = Instant::now();
         if next > now {
@@ -826,6 +859,20 @@ pub fn run_endpoint(
         if let Some(r) = rec.as_mut() {
             let res = (|| -> Result<(), crate::log::LogError> {
                 let obs = link.observation();
+                if link.stats.object_states != last_objects {
+                    let ages: Vec<Option<f64>> = link.object_ages().collect();
+                    for ((name, iq, iv), age) in tracked.iter().zip(ages) {
+                        let mut rec = ObjectRecord {
+                            name: name.clone(),
+                            position: [0.0; 7],
+                            velocity: [0.0; 6],
+                            age_us: age.unwrap_or(f64::INFINITY) * 1e6,
+                        };
+                        rec.position.copy_from_slice(&obs.q.as_slice()[*iq..iq + 7]);
+                        rec.velocity.copy_from_slice(&obs.v.as_slice()[*iv..iv + 6]);
+                        r.rec.write(&r.objects, t, &rec)?;
+                    }
+                }
                 if link.stats.states != last_states {
                     r.rec.write(
                         &r.state,
@@ -863,6 +910,7 @@ pub fn run_endpoint(
             }
         }
         last_states = link.stats.states;
+        last_objects = link.stats.object_states;
     }
     s.wall_time = start.elapsed().as_secs_f64();
     s.duration = link.time();
