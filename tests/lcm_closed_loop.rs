@@ -94,6 +94,12 @@ fn listen(
 }
 
 /// Every value of a diagnostics message is finite.
+/// How many messages the MCAP log at `path` has on `topic` (0 without the channel).
+fn message_count(path: &Path, topic: &str) -> u64 {
+    let report = ctl::log::read_log(path).unwrap();
+    report.channel(topic).map_or(0, |c| c.message_count)
+}
+
 fn all_finite(m: &OscOutput) -> bool {
     let q = &m.qp_output;
     let vecs = [
@@ -249,14 +255,7 @@ fn closed_loop_over_memq(url: &'static str, drop: f64, delay: f64, tol: f64) {
         assert!(s.states_dropped > 0);
     }
     // The log has what was received and sent, the timing and the events.
-    let report = ctl::log::read_log(&log).unwrap();
-    let count = |t: &str| {
-        report
-            .channels
-            .iter()
-            .find(|c| c.topic == t)
-            .map_or(0, |c| c.message_count)
-    };
+    let count = |t: &str| message_count(&log, t);
     // The newest state of each tick that had a new one (several may arrive within one tick).
     assert!(count("/state") > 100 && count("/state") <= c.link.states);
     assert!(c.link.states > 800, "{} states received", c.link.states);
@@ -805,9 +804,7 @@ fn cassie_jump_over_memq_matches_the_in_process_run() {
     );
     assert_eq!(states_seen.len(), fsm.len(), "every FSM state appears");
     assert!(solved as f64 >= 0.99 * heard.diagnostics.len() as f64);
-    let report = ctl::log::read_log(&log).unwrap();
-    let osc = report.channel("/osc").map_or(0, |ch| ch.message_count);
-    assert_eq!(osc, c.ticks);
+    assert_eq!(message_count(&log, "/osc"), c.ticks);
 }
 
 /// serve-sim applies the task's `[[perturbations]]` as the in-process run does (the same
@@ -933,14 +930,7 @@ fn tray_retrieve_over_memq_reads_the_tray_from_object_states() {
         );
     }
     // The log has the tray states as received, on `/objects`, beside `/state`.
-    let report_log = ctl::log::read_log(&log).unwrap();
-    let count = |t: &str| {
-        report_log
-            .channels
-            .iter()
-            .find(|c| c.topic == t)
-            .map_or(0, |c| c.message_count)
-    };
+    let count = |t: &str| message_count(&log, t);
     let logged = count("/objects");
     assert!(
         logged as f64 >= 0.9 * n as f64 && logged <= n,

@@ -18,6 +18,14 @@
 //!   rule). It holds the initial state, publishing it, until the first command arrives (a
 //!   robot on its gantry).
 //!
+//!   **Objects.** Every free `[[world.objects]]` body is published as `lcmt_object_state` on
+//!   `lcm.object_channel` at `lcm.object_rate` (10 Hz, the dissertation's motion capture,
+//!   5.6.1; `ServeOptions::object_rate`), with or without its twist (`object_pose_only`), also
+//!   while holding. [`run_endpoint`]'s plant is the robot's coordinates plus those of the
+//!   objects its controller reads (`controller::tracked_objects`), filled from those messages
+//!   (`RobotLink`), logged on `/objects` as received; a controller with a slow planner moves it
+//!   off the loop (`Controller::use_wall_clock`).
+//!
 //!   **Publish rate and step.** Every published state is a new simulator state: when the
 //!   state rate is above `1 / sim.dt`, serve-sim steps its simulator at
 //!   `sim.dt / ceil(sim.dt × state_rate)` (0.5 ms for a 1 ms task at 2 kHz) and publishes after
@@ -611,7 +619,7 @@ impl EndpointLog {
             )?,
         )?;
         let osc = rec.channel::<Json<OscOutput>>(OSC_TOPIC, osc_output_layout()?)?;
-        let vec7 = serde_json::json!({"type": "array", "items": num});
+        let numbers = serde_json::json!({"type": "array", "items": num});
         let objects = rec.channel::<Json<ObjectRecord>>(
             "/objects",
             JsonLayout::new(
@@ -619,7 +627,7 @@ impl EndpointLog {
                 serde_json::json!({
                     "type": "object",
                     "properties": {
-                        "name": {"type": "string"}, "position": vec7, "velocity": vec7,
+                        "name": {"type": "string"}, "position": numbers, "velocity": numbers,
                         "age_us": num
                     }
                 }),

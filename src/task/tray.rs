@@ -487,6 +487,13 @@ impl TrayController {
             let x_des = self.targets[self.current].x_des.clone();
             if th.start(x, x_des) {
                 self.thread_started = t;
+            } else {
+                // The thread has ended (its solver panicked): no more plans; the OSC keeps
+                // tracking the last one.
+                self.thread = None;
+                self.mpc_errors += 1;
+                self.first_error
+                    .get_or_insert(format!("t = {t:.3} s: the C3 thread stopped"));
             }
             return;
         }
