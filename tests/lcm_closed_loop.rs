@@ -411,6 +411,7 @@ fn link_config(url: &str) -> (LinkConfig, SupervisorConfig) {
             u_min: vec![-5.0; 2],
             u_max: vec![5.0; 2],
             max_joint_velocity: 20.0,
+            joint_velocity_limits: Vec::new(),
             velocity_trip_ticks: 10,
             state_timeout: 0.02,
             safe: SafeAction::Damping(vec![1.0; 2]),

@@ -5,7 +5,8 @@
 //! Every control tick the controller's command passes through [`Supervisor::filter`]:
 //! - **torque clamp** to each actuator's `[u_min, u_max]` (clamped ticks are counted);
 //! - **joint-velocity trip**: an actuated joint's |q̇| above `max_joint_velocity` (dairlib:
-//!   20 rad/s) for `velocity_trip_ticks` (dairlib: 10) consecutive ticks → safe mode;
+//!   20 rad/s) or its own rated limit (the robot file's `velocity_limit`: the Panda's 2.175 /
+//!   2.61 rad/s) for `velocity_trip_ticks` (dairlib: 10) consecutive ticks → safe mode;
 //! - **stale state**: the newest state older than `state_timeout` (e.g. 20 ms) → safe mode;
 //!   likewise a tracked object's state older than its timeout ([`Supervisor::object_lost`]);
 //! - a **non-finite command** from the controller → safe mode;
@@ -38,6 +39,9 @@ pub struct SupervisorConfig {
     pub u_max: Vec<f64>,
     /// Joint-velocity limit (rad/s).
     pub max_joint_velocity: f64,
+    /// Per actuator, a lower limit of its own (the joint's rated velocity, e.g. the Panda's
+    /// 2.175 rad/s); empty, or `None` entries: `max_joint_velocity` alone.
+    pub joint_velocity_limits: Vec<Option<f64>>,
     /// Consecutive ticks over the limit that trip safe mode.
     pub velocity_trip_ticks: u32,
     /// Largest age of the state a command may be computed from (s).
@@ -217,6 +221,14 @@ impl Supervisor {
                 "max_joint_velocity and state_timeout must be > 0".into(),
             ));
         }
+        if cfg
+            .joint_velocity_limits
+            .iter()
+            .flatten()
+            .any(|v| v.is_nan() || *v <= 0.0)
+        {
+            return Err(ConfigError("joint velocity limits must be > 0".into()));
+        }
         Ok(Self {
             cfg,
             safe: None,
@@ -226,6 +238,14 @@ impl Supervisor {
             safe_ticks: 0,
             rejected: Rejections::default(),
             events: Vec::new(),
+        })
+    }
+
+    /// The velocity limit of actuator `i` (rad/s).
+    pub fn velocity_limit(&self, i: usize) -> f64 {
+        let own = self.cfg.joint_velocity_limits.get(i).copied().flatten();
+        own.map_or(self.cfg.max_joint_velocity, |v| {
+            v.min(self.cfg.max_joint_velocity)
         })
     }
 
@@ -331,7 +351,7 @@ impl Supervisor {
                 .iter()
                 .enumerate()
                 // NaN counts as over the limit.
-                .filter(|(_, v)| v.is_nan() || v.abs() > self.cfg.max_joint_velocity)
+                .filter(|(i, v)| v.is_nan() || v.abs() > self.velocity_limit(*i))
                 .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()));
             match worst {
                 Some((actuator, &velocity)) => {
@@ -387,6 +407,7 @@ mod tests {
             u_min: vec![-10.0, -10.0],
             u_max: vec![10.0, 5.0],
             max_joint_velocity: 20.0,
+            joint_velocity_limits: vec![None, Some(3.0)],
             velocity_trip_ticks: 10,
             state_timeout: 0.02,
             safe,
@@ -428,6 +449,31 @@ mod tests {
         assert_eq!(out, [0.0, 5.0]);
         let ev: Vec<Event> = s.take_events().collect();
         assert!(matches!(ev[..], [Event::Tripped { t, .. }] if t == 0.5));
+    }
+
+    #[test]
+    fn an_actuators_own_velocity_limit_trips_below_the_global_one() {
+        // Actuator 1 is rated 3 rad/s (the global limit is 20): 4 rad/s for ten ticks trips it,
+        // and actuator 0 at 4 rad/s does not.
+        let mut s = sup(SafeAction::Zero);
+        let mut out = [0.0; 2];
+        assert_eq!((s.velocity_limit(0), s.velocity_limit(1)), (20.0, 3.0));
+        for _ in 0..20 {
+            s.filter(0.0, Some(0.001), &[4.0, 2.9], &[1.0, 1.0], &mut out);
+        }
+        assert!(s.safe_mode().is_none());
+        for _ in 0..10 {
+            s.filter(0.1, Some(0.001), &[0.0, -4.0], &[1.0, 1.0], &mut out);
+        }
+        assert!(matches!(
+            s.safe_mode(),
+            Some(Fault::Velocity { actuator: 1, .. })
+        ));
+        let bad = SupervisorConfig {
+            joint_velocity_limits: vec![Some(0.0)],
+            ..s.config().clone()
+        };
+        assert!(Supervisor::new(bad).is_err());
     }
 
     #[test]

@@ -734,6 +734,7 @@ pub fn run_endpoint(
             u_min: acts.iter().map(|a| a.torque_min()).collect(),
             u_max: acts.iter().map(|a| a.u_max).collect(),
             max_joint_velocity: safety.max_joint_velocity,
+            joint_velocity_limits: acts.iter().map(|a| a.velocity_limit).collect(),
             velocity_trip_ticks: safety.velocity_trip_ticks,
             state_timeout: safety.state_timeout,
             safe: match safety.safe_mode {
