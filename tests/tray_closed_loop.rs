@@ -458,3 +458,37 @@ fn the_threaded_mpc_gives_the_inline_plan_on_the_inline_timing() {
         assert!(t_th > t_in, "{t_th} vs {t_in}");
     }
 }
+
+/// `[sim.object_tracking]` reaches the controller: the tray (Table 5.3's plans leave it on its
+/// supports) is pushed 4 N along x for 0.2 s and slides. With exact sensing the controller's
+/// tray is the simulator's; with a 1 Hz tracker, sampled at t = 0 only in this 0.8 s run, the
+/// controller still sees the tray where it started (x = 0.7), while it has slid away.
+#[test]
+fn object_tracking_is_what_the_controller_sees() {
+    let push = "[{frame = \"tray\", force = [4.0, 0, 0], start = 0.1, duration = 0.2}]";
+    let tray_x = |s: &ctl::task::run::Summary| {
+        let c = s.controller.as_ref().expect("controller report");
+        let seen = c["tray"]["final_tray_position"][0].as_f64().unwrap();
+        (seen, s.objects[0].final_position[0])
+    };
+    let (rest_seen, rest_true) = tray_x(&run_task(&[], 0.8));
+    let (exact_seen, exact_true) = tray_x(&run_task(&[("perturbations", push)], 0.8));
+    let (held_seen, held_true) = tray_x(&run_task(
+        &[
+            ("perturbations", push),
+            ("sim.object_tracking", "{ rate = 1, pose_only = true }"),
+        ],
+        0.8,
+    ));
+    println!(
+        "tray x seen / true: at rest {rest_seen:.4} / {rest_true:.4}, pushed {exact_seen:.4} / \
+         {exact_true:.4}, pushed with 1 Hz tracking {held_seen:.4} / {held_true:.4}"
+    );
+    assert!(exact_true - rest_true > 0.01, "the push slides the tray");
+    // The last control tick is 1 ms before the end of the run.
+    assert!((exact_seen - exact_true).abs() < 1e-3);
+    assert!((rest_seen - rest_true).abs() < 1e-3);
+    assert!(held_true - rest_true > 0.01, "the push slides the tray");
+    // The t = 0 sample: the tray's start, x = 0.7 in tasks/tray_retrieve.toml.
+    assert!((held_seen - 0.7).abs() < 1e-9, "held at the t = 0 sample");
+}
