@@ -41,6 +41,9 @@ pub struct ServeArgs {
     /// Fault injection: extra delay of every state message (s).
     #[arg(long, default_value_t = 0.0)]
     delay_states: f64,
+    /// Fault injection: fraction of object state messages not sent (0..1).
+    #[arg(long, default_value_t = 0.0)]
+    drop_objects: f64,
     /// Rate of the tracked objects' states (Hz; default the robot's `lcm.object_rate`).
     #[arg(long)]
     object_rate: Option<f64>,
@@ -158,6 +161,7 @@ pub fn serve(args: ServeArgs) -> ExitCode {
         wait_for_command: args.wait,
         drop_states: args.drop_states,
         state_delay: args.delay_states,
+        drop_objects: args.drop_objects,
         object_rate: args.object_rate,
         object_pose_only: args.object_pose_only,
     };
@@ -197,8 +201,8 @@ pub fn serve(args: ServeArgs) -> ExitCode {
         println!("  simulation step {:.2} ms", s.dt * 1e3);
         if s.object_states_published > 0 {
             println!(
-                "  {} object states published (`lcmt_object_state` on `{}`)",
-                s.object_states_published, task.robot.lcm.object_channel
+                "  {} object states published (`lcmt_object_state` on `{}`), {} dropped",
+                s.object_states_published, task.robot.lcm.object_channel, s.object_states_dropped
             );
         }
         if let Some(f) = &s.flight {

@@ -78,6 +78,9 @@ pub struct ServeOptions {
     pub drop_states: f64,
     /// Fault injection: extra delay of every state message (s).
     pub state_delay: f64,
+    /// Fault injection: the fraction of object state messages not sent (seeded, `sim.seed`;
+    /// a tracker losing sight of the object).
+    pub drop_objects: f64,
     /// Rate of the objects' states (Hz), instead of the robot's `lcm.object_rate`.
     pub object_rate: Option<f64>,
     /// Publish the objects' poses without velocities, as a pose-only tracker (AprilTags) does.
@@ -94,6 +97,7 @@ impl ServeOptions {
             wait_for_command: 30.0,
             drop_states: 0.0,
             state_delay: 0.0,
+            drop_objects: 0.0,
             object_rate: None,
             object_pose_only: false,
         }
@@ -132,6 +136,8 @@ pub struct ServeSummary {
     pub late_steps: u64,
     /// State messages dropped by fault injection.
     pub states_dropped: u64,
+    /// Object state messages dropped by fault injection.
+    pub object_states_dropped: u64,
     /// Final position coordinates, by name.
     pub final_q: std::collections::BTreeMap<String, f64>,
     /// Lowest floating-base height (m), if the robot has one.
@@ -244,6 +250,7 @@ pub fn serve_sim(
         input_timeout_steps: 0,
         late_steps: 0,
         states_dropped: 0,
+        object_states_dropped: 0,
         final_q: Default::default(),
         min_base_height: None,
         faults: Vec::new(),
@@ -290,6 +297,8 @@ pub fn serve_sim(
     }
     // Fault injection (drop, delay) on the state messages.
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(task.task.sim.seed);
+    // Its own stream, so that dropping objects leaves the robot states' drops as they were.
+    let mut object_rng = rand_chacha::ChaCha8Rng::seed_from_u64(task.task.sim.seed.wrapping_add(1));
     let delay = Duration::from_secs_f64(opts.state_delay.max(0.0));
     type Pending = (Instant, f64, Vec<f64>, Vec<f64>, Vec<f64>);
     let mut delayed: std::collections::VecDeque<Pending> = Default::default();
@@ -369,7 +378,11 @@ pub fn serve_sim(
             }
         }
         if (k + 1) % object_every == 0 {
-            publish_objects(&mut server, &sim).map_err(link_err)?;
+            if object_rng.random::<f64>() < opts.drop_objects {
+                s.object_states_dropped += 1;
+            } else {
+                publish_objects(&mut server, &sim).map_err(link_err)?;
+            }
         }
         while delayed.front().is_some_and(|d| d.0 <= Instant::now()) {
             if let Some((_, t, q, v, u)) = delayed.pop_front() {
