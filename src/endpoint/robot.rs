@@ -404,13 +404,8 @@ impl RobotLink {
         }
         let o = &self.cfg.objects[k];
         let mut pose = [0.0; 7];
-        for (i, p) in pose.iter_mut().enumerate() {
-            *p = if i < 4 {
-                m.position[i] / norm
-            } else {
-                m.position[i]
-            };
-        }
+        pose.copy_from_slice(&m.position);
+        pose[..4].iter_mut().for_each(|x| *x /= norm);
         self.obs.q.rows_mut(o.q_index, 7).copy_from_slice(&pose);
         if m.velocity.is_empty() {
             // The finite difference over the last two frames; zero until there are two, and
@@ -526,11 +521,16 @@ impl RobotLink {
         for (k, &i) in self.cfg.actuated_v.iter().enumerate() {
             self.joint_v[k] = self.obs.v[i];
         }
-        for (o, at) in self.cfg.objects.iter().zip(&self.object_at) {
-            let age = at.map_or(f64::INFINITY, |t| t.elapsed().as_secs_f64());
-            if age > self.cfg.object_timeout {
-                self.sup.object_lost(self.obs.t, &o.name, age);
-            }
+        // The first stale object trips safe mode (which latches).
+        let timeout = self.cfg.object_timeout;
+        let stale = self
+            .object_ages()
+            .map(|a| a.unwrap_or(f64::INFINITY))
+            .enumerate()
+            .find(|(_, age)| *age > timeout);
+        if let Some((k, age)) = stale {
+            self.sup
+                .object_lost(self.obs.t, &self.cfg.objects[k].name, age);
         }
         let age = self.state_age();
         self.sup

@@ -799,10 +799,6 @@ pub fn run_endpoint(
     let mut next = start;
     let mut last_states = 0;
     let mut last_objects = 0;
-    let tracked: Vec<(String, usize, usize)> = link_objects
-        .iter()
-        .map(|o| (o.name.clone(), o.q_index, o.v_index))
-        .collect();
     loop {
         let now = Instant::now();
         if next > now {
@@ -882,16 +878,16 @@ pub fn run_endpoint(
             let res = (|| -> Result<(), crate::log::LogError> {
                 let obs = link.observation();
                 if link.stats.object_states != last_objects {
-                    let ages: Vec<Option<f64>> = link.object_ages().collect();
-                    for ((name, iq, iv), age) in tracked.iter().zip(ages) {
+                    for (o, age) in link_objects.iter().zip(link.object_ages()) {
                         let mut rec = ObjectRecord {
-                            name: name.clone(),
+                            name: o.name.clone(),
                             position: [0.0; 7],
                             velocity: [0.0; 6],
                             age_us: age.unwrap_or(f64::INFINITY) * 1e6,
                         };
-                        rec.position.copy_from_slice(&obs.q.as_slice()[*iq..iq + 7]);
-                        rec.velocity.copy_from_slice(&obs.v.as_slice()[*iv..iv + 6]);
+                        let (iq, iv) = (o.q_index, o.v_index);
+                        rec.position.copy_from_slice(&obs.q.as_slice()[iq..iq + 7]);
+                        rec.velocity.copy_from_slice(&obs.v.as_slice()[iv..iv + 6]);
                         r.rec.write(&r.objects, t, &rec)?;
                     }
                 }

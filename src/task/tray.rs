@@ -38,7 +38,7 @@
 
 use super::controller::Controller;
 use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings};
-use super::tray_thread::SolveResult;
+use super::tray_thread::{MpcThread, SolveResult};
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, TrayControllerConfig};
 use crate::control::c3::tray::{NQ, NU, NX};
@@ -168,12 +168,8 @@ pub struct TrayController {
     /// Plant indices of the tray's first position / velocity coordinate.
     tray_q: usize,
     tray_v: usize,
-    /// The MPC, solved inline on the simulated clock; `None` once moved into `thread`.
-    mpc: Option<TrayMpc>,
-    /// The MPC's own thread, on the wall clock ([`Controller::use_wall_clock`]).
-    thread: Option<super::tray_thread::MpcThread>,
-    /// Plant time at which the running threaded solve started.
-    thread_started: f64,
+    /// Where the MPC is solved.
+    planner: Planner,
     /// Threaded solves that took longer than the fixed `solve_latency`.
     solves_over_latency: u64,
     cfg: TrayControllerConfig,
@@ -223,6 +219,17 @@ pub struct TrayController {
     ee_override: Option<Override>,
     /// The LCS state the last solve started from (after eq. 5.12).
     last_x0: Option<DVector<f64>>,
+}
+
+/// Where the tray controller's MPC is solved.
+#[derive(Debug)]
+enum Planner {
+    /// Inline, on the simulated clock.
+    Inline(Box<TrayMpc>),
+    /// In its own thread, on the wall clock ([`Controller::use_wall_clock`]).
+    Thread(MpcThread),
+    /// Nowhere: the thread could not start or has stopped; the OSC keeps the last plan.
+    Stopped,
 }
 
 /// A plan's knots ([`TrayController::active_plan`]): the first knot's time (s), the LCS states
@@ -389,9 +396,7 @@ pub fn build(
         n_lambda,
         ee_mass,
         gravity,
-        mpc: Some(mpc),
-        thread: None,
-        thread_started: 0.0,
+        planner: Planner::Inline(Box::new(mpc)),
         solves_over_latency: 0,
         cfg: tcfg,
         targets,
@@ -483,22 +488,21 @@ impl TrayController {
     fn start_solve(&mut self, t: f64, mut x: DVector<f64>) {
         self.predict(t, &mut x);
         self.last_x0 = Some(x.clone());
-        if let Some(th) = self.thread.as_mut() {
-            let x_des = self.targets[self.current].x_des.clone();
-            if th.start(x, x_des) {
-                self.thread_started = t;
-            } else {
-                // The thread has ended (its solver panicked): no more plans; the OSC keeps
-                // tracking the last one.
-                self.thread = None;
-                self.mpc_errors += 1;
-                self.first_error
-                    .get_or_insert(format!("t = {t:.3} s: the C3 thread stopped"));
+        let mpc = match &mut self.planner {
+            Planner::Inline(mpc) => mpc,
+            Planner::Thread(th) => {
+                let x_des = self.targets[self.current].x_des.clone();
+                if !th.start(t, x, x_des) {
+                    // The thread has ended (its solver panicked): no more plans; the OSC
+                    // keeps tracking the last one.
+                    self.planner = Planner::Stopped;
+                    self.mpc_errors += 1;
+                    self.first_error
+                        .get_or_insert(format!("t = {t:.3} s: the C3 thread stopped"));
+                }
+                return;
             }
-            return;
-        }
-        let Some(mpc) = self.mpc.as_mut() else {
-            return;
+            Planner::Stopped => return,
         };
         let wall = Instant::now();
         let result = mpc
@@ -518,10 +522,12 @@ impl TrayController {
     /// available from now; else from `solve_latency` after its start, as on the simulated
     /// clock (the plan timing the gains were tuned with), or from now if it took longer.
     fn poll_thread(&mut self, t: f64) {
-        let Some(done) = self.thread.as_mut().and_then(|th| th.poll()) else {
+        let Planner::Thread(th) = &mut self.planner else {
             return;
         };
-        let started = self.thread_started;
+        let Some((started, done)) = th.poll() else {
+            return;
+        };
         let took = (t - started).max(1e-4);
         let latency = if self.cfg.measured_latency {
             took
@@ -596,7 +602,7 @@ impl TrayController {
                 self.records[self.current] = TargetRecord::given(Some(t));
                 // set_target only fails on a wrong length, which build rules out. The MPC's
                 // thread takes the target with each solve.
-                if let Some(mpc) = self.mpc.as_mut() {
+                if let Planner::Inline(mpc) = &mut self.planner {
                     let _ = mpc.set_target(self.targets[self.current].x_des.clone());
                 }
             }
@@ -655,7 +661,7 @@ impl TrayController {
                 self.plans_used += 1;
             }
         }
-        let thread_busy = self.thread.as_ref().is_some_and(|th| th.busy());
+        let thread_busy = matches!(&self.planner, Planner::Thread(th) if th.busy());
         if self.ee_override.is_none()
             && self.pending.is_none()
             && !thread_busy
@@ -775,7 +781,10 @@ impl TrayController {
     /// The LCS state the last MPC solve started from (Diss. 5.4.1 order, after the eq. 5.12
     /// prediction) and that solve's MPC (its LCS, plan and statistics), for diagnostics.
     pub fn last_solve(&self) -> Option<(&DVector<f64>, &TrayMpc)> {
-        self.last_x0.as_ref().zip(self.mpc.as_ref())
+        match &self.planner {
+            Planner::Inline(mpc) => self.last_x0.as_ref().map(|x| (x, &**mpc)),
+            _ => None,
+        }
     }
 
     /// The plan in use: its first knot's time (s), the end-effector/tray states and the inputs
@@ -791,7 +800,7 @@ impl TrayController {
 
     /// Whether the MPC runs in a thread of its own ([`Controller::use_wall_clock`]).
     pub fn threaded(&self) -> bool {
-        self.thread.is_some()
+        matches!(self.planner, Planner::Thread(_))
     }
 }
 
@@ -801,7 +810,7 @@ impl Controller for TrayController {
         let solves = self.solve_wall.len();
         self.tick_inner(obs);
         // Inline solves stand for the MPC's own process; threaded ones are not in the tick.
-        let mpc: f64 = if self.thread.is_some() {
+        let mpc: f64 = if self.threaded() {
             0.0
         } else {
             self.solve_wall[solves..].iter().sum()
@@ -816,18 +825,18 @@ impl Controller for TrayController {
     /// than `solve_latency` after its start (with `measured_latency`: as soon as it has
     /// finished, and the next solve starts at once).
     fn use_wall_clock(&mut self) {
-        if self.thread.is_some() {
-            return;
-        }
-        let Some(mpc) = self.mpc.take() else { return };
-        match super::tray_thread::MpcThread::spawn(mpc) {
-            Ok(th) => self.thread = Some(th),
-            Err(e) => {
-                self.mpc_errors += 1;
-                self.first_error
-                    .get_or_insert(format!("cannot start the C3 thread: {e}"));
-            }
-        }
+        self.planner = match std::mem::replace(&mut self.planner, Planner::Stopped) {
+            Planner::Inline(mpc) => match MpcThread::spawn(*mpc) {
+                Ok(th) => Planner::Thread(th),
+                Err(e) => {
+                    self.mpc_errors += 1;
+                    self.first_error
+                        .get_or_insert(format!("cannot start the C3 thread: {e}"));
+                    Planner::Stopped
+                }
+            },
+            already => already,
+        };
     }
 
     fn diagnostics(&self) -> Option<super::controller::TickDiagnostics<'_>> {
@@ -871,7 +880,7 @@ impl Controller for TrayController {
                 "solves": self.solve_wall.len(),
                 "plans_used": self.plans_used,
                 "plan_rate_hz": self.plans_used as f64 / sim_time,
-                "latency_model": match (self.cfg.measured_latency, self.thread.is_some()) {
+                "latency_model": match (self.cfg.measured_latency, self.threaded()) {
                     (true, false) => "measured".to_string(),
                     (true, true) => "measured, C3 thread".to_string(),
                     (false, false) => format!("fixed {} s", self.cfg.solve_latency),

@@ -40,7 +40,8 @@ pub struct MpcThread {
     jobs: Option<Sender<Job>>,
     done: Receiver<Solved>,
     handle: Option<JoinHandle<()>>,
-    busy: bool,
+    /// The plant time at which the running solve started (`None`: idle).
+    started: Option<f64>,
 }
 
 impl MpcThread {
@@ -70,59 +71,45 @@ impl MpcThread {
             jobs: Some(jobs),
             done,
             handle: Some(handle),
-            busy: false,
+            started: None,
         })
     }
 
     /// Whether a solve is running.
     pub fn busy(&self) -> bool {
-        self.busy
+        self.started.is_some()
     }
 
-    /// Starts a solve from `x0` toward `x_des`. Returns `false` (and starts nothing) if one is
-    /// running or the thread has ended.
-    pub fn start(&mut self, x0: DVector<f64>, x_des: DVector<f64>) -> bool {
-        if self.busy {
+    /// Starts a solve at plant time `t` from `x0` toward `x_des`. Returns `false` (and starts
+    /// nothing) if one is running or the thread has ended.
+    pub fn start(&mut self, t: f64, x0: DVector<f64>, x_des: DVector<f64>) -> bool {
+        if self.busy() {
             return false;
         }
         let sent = self
             .jobs
             .as_ref()
             .is_some_and(|j| j.send(Job { x0, x_des }).is_ok());
-        self.busy = sent;
+        if sent {
+            self.started = Some(t);
+        }
         sent
     }
 
-    /// The finished solve, if there is one (never blocks).
-    pub fn poll(&mut self) -> Option<Solved> {
-        match self.done.try_recv() {
-            Ok(s) => {
-                self.busy = false;
-                Some(s)
-            }
-            Err(TryRecvError::Empty) => None,
-            Err(TryRecvError::Disconnected) => {
-                // The thread ended (a panic in the solver): report it once as a failed solve.
-                if self.busy {
-                    self.busy = false;
-                    Some(Solved {
-                        result: Err("the C3 thread stopped".into()),
-                        wall: 0.0,
-                    })
-                } else {
-                    None
-                }
-            }
-        }
-    }
-
-    /// Waits for the running solve (tests).
-    pub fn wait(&mut self) -> Option<Solved> {
-        if !self.busy {
-            return None;
-        }
-        self.busy = false;
-        self.done.recv().ok()
+    /// The finished solve and the plant time it started at, if there is one (never blocks).
+    pub fn poll(&mut self) -> Option<(f64, Solved)> {
+        let started = self.started?;
+        let solved = match self.done.try_recv() {
+            Ok(s) => s,
+            Err(TryRecvError::Empty) => return None,
+            // The thread ended (a panic in the solver): reported once, as a failed solve.
+            Err(TryRecvError::Disconnected) => Solved {
+                result: Err("the C3 thread stopped".into()),
+                wall: 0.0,
+            },
+        };
+        self.started = None;
+        Some((started, solved))
     }
 }
 
