@@ -353,3 +353,59 @@ fn an_independent_osqp_c3_plus_gives_the_same_tray_plans() {
         println!("{file}: {}", v["max_abs_difference"]);
     }
 }
+
+#[test]
+fn penalize_input_change_false_puts_r_on_the_input_itself() {
+    // `penalize_input_change` (c3.md §8.1): with the default the QP step's R acts on u − ū, ū
+    // the previous solve's inputs, so a second solve from the same state is pulled toward the
+    // first plan's inputs and differs from it; with `false` R acts on u, the solve has no
+    // memory of the last plan, and a repeated solve gives the same plan.
+    let x0 = retrieval_x0();
+    let mut spread = Vec::new();
+    // A file without the key gets the default.
+    assert!(gains("tray_c3_sim.toml").penalize_input_change);
+    for expect in [true, false] {
+        let mut g = gains("tray_c3.toml");
+        if !expect {
+            let src = std::fs::read_to_string(
+                std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("gains/tray_c3.toml"),
+            )
+            .unwrap();
+            assert_eq!(src.matches("penalize_input_change = true\n").count(), 1);
+            let src = src.replace(
+                "penalize_input_change = true\n",
+                "penalize_input_change = false\n",
+            );
+            let dir = std::env::temp_dir().join(format!("ctl_pic_{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("robots");
+            let src = src.replace("../robots/", &format!("{}/", robot.display()));
+            std::fs::write(dir.join("g.toml"), src).unwrap();
+            g = load_gains(dir.join("g.toml")).unwrap().c3.unwrap();
+            std::fs::remove_dir_all(&dir).ok();
+        }
+        assert_eq!(g.penalize_input_change, expect);
+        let projection = Projection::C3Plus;
+        let opts = tray_options(&g, projection);
+        assert_eq!(opts.penalize_input_change, expect);
+        let model = tray_model(&g).unwrap();
+        let lcs = model.lcs(&x0, g.n as usize, g.dt).unwrap();
+        let costs = tray_costs(&g, projection, model.num_lambda(), retrieval_target());
+        let mut c3 = C3::new(lcs, costs, opts).unwrap();
+        c3.solve(&x0).unwrap();
+        check_plan(&c3, &x0, "first");
+        let first = c3.plan().clone();
+        c3.solve(&x0).unwrap();
+        check_plan(&c3, &x0, "second");
+        let second = c3.plan();
+        let d = first
+            .u
+            .iter()
+            .zip(&second.u)
+            .map(|(a, b)| (a - b).amax())
+            .fold(0.0, f64::max);
+        spread.push(d);
+    }
+    assert!(spread[0] > 1e-3, "input change penalized: {}", spread[0]);
+    assert!(spread[1] < 1e-6, "R on u: {}", spread[1]);
+}

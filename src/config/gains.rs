@@ -234,6 +234,11 @@ pub struct C3Gains {
     /// `C3Options::delta_gap_init`). Default false.
     #[serde(default)]
     pub delta_gap_init: bool,
+    /// R on the input change u − ū, ū the previous solve's input at the same knot (true, the
+    /// default: DAIRLab/c3 and dairlib's c3_merge), or on u itself (false: the C3 of some
+    /// dissertation-era dairlib versions; c3.md §8.1). Not in the tables.
+    #[serde(default = "yes")]
+    pub penalize_input_change: bool,
     /// Gain k (1/s) of the target tray angular velocity k·(angle-axis orientation error) of
     /// Diss. 5.7.6 (the dissertation gives no value). None: the target velocity stays zero.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -280,6 +285,10 @@ pub struct TrayLcsModel {
     /// Gravity, m/s² (> 0).
     #[serde(default = "gravity")]
     pub gravity: f64,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn two() -> u32 {

@@ -499,6 +499,7 @@ pub fn tray_options(g: &C3Gains, projection: Projection) -> C3Options {
         end_on_qp_step: g.end_on_qp_step,
         lambda_nonnegative: g.lambda_nonnegative,
         delta_gap_init: g.delta_gap_init,
+        penalize_input_change: g.penalize_input_change,
         projection,
         u_min: Some(DVector::from_column_slice(&g.u_min)),
         u_max: Some(DVector::from_column_slice(&g.u_max)),
