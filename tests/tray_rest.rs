@@ -191,3 +191,66 @@ fn tray_dropped_tilted_onto_its_supports_lands_on_its_rim_and_rests_level() {
     // Landing from 6 mm at the rim, the deepest overlap stays at the millimetre scale.
     assert!(s.max_penetration < 3e-3, "{}", s.max_penetration);
 }
+
+#[test]
+fn joint_speeds_are_reported_against_the_robots_velocity_limits() {
+    // The Panda holding its home pose stays far below its 2.175 / 2.61 rad/s limits; the same
+    // run with limits of 1e-6 rad/s (a copy of the robot file) reports every joint that moved
+    // as over its limit, with the time it first was. The simulator does not clip the speed,
+    // so the motion is the same in both runs.
+    let s = run(&[], 0.3);
+    let names: Vec<&str> = s
+        .joint_velocity_limits
+        .iter()
+        .map(|l| l.actuator.as_str())
+        .collect();
+    assert_eq!(names.len(), 7, "{names:?}");
+    for l in &s.joint_velocity_limits {
+        assert!(l.limit == 2.175 || l.limit == 2.61, "{l:?}");
+        assert!(
+            l.max_speed.is_finite() && l.max_speed < 0.5 * l.limit,
+            "{l:?}"
+        );
+        assert_eq!(l.first_exceeded_at, None, "{l:?}");
+    }
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(root.join("robots/panda.toml")).unwrap();
+    let mut tight = String::new();
+    for line in text.lines() {
+        if line.starts_with("velocity_limit") {
+            tight.push_str("velocity_limit = 1e-6\n");
+        } else {
+            tight.push_str(line);
+            tight.push('\n');
+        }
+    }
+    let tight = tight.replace(
+        "urdf = \"urdf/",
+        &format!("urdf = \"{}/robots/urdf/", root.display()),
+    );
+    let robot = dir.path().join("panda_tight.toml");
+    std::fs::write(&robot, tight).unwrap();
+    let t = run(&[("robot", format!("\"{}\"", robot.display()))], 0.3);
+    let mut over = 0;
+    for (a, b) in s.joint_velocity_limits.iter().zip(&t.joint_velocity_limits) {
+        assert_eq!(a.actuator, b.actuator);
+        assert_eq!(b.limit, 1e-6);
+        assert!((a.max_speed - b.max_speed).abs() < 1e-12, "{a:?} {b:?}");
+        if b.max_speed > 1e-6 {
+            over += 1;
+            let at = b.first_exceeded_at.expect("exceeded");
+            assert!(at > 0.0 && at <= 0.3, "{b:?}");
+        } else {
+            assert_eq!(b.first_exceeded_at, None, "{b:?}");
+        }
+    }
+    assert!(over >= 1, "{:?}", t.joint_velocity_limits);
+    let ratio = |s: &Summary| s.max_velocity_limit_ratio.expect("limits");
+    assert!(
+        ratio(&s) < 0.5 && ratio(&t) > 1.0,
+        "{} {}",
+        ratio(&s),
+        ratio(&t)
+    );
+}

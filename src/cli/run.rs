@@ -223,6 +223,24 @@ fn print_summary(s: &Summary, quiet: bool) {
                 }
             );
         }
+        let over: Vec<String> = s
+            .joint_velocity_limits
+            .iter()
+            .filter_map(|l| {
+                l.first_exceeded_at.map(|t| {
+                    format!(
+                        "{} {:.2} (limit {}) first at {t:.3} s",
+                        l.actuator, l.max_speed, l.limit
+                    )
+                })
+            })
+            .collect();
+        if !over.is_empty() {
+            println!(
+                "  joint velocity limits exceeded (a real arm would fault): {}",
+                over.join(", ")
+            );
+        }
         if let Some(c) = &s.controller {
             let num = |k: &str| c.get(k).and_then(serde_json::Value::as_f64);
             if let (Some(ju), Some(knee), Some(err)) = (

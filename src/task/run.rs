@@ -84,12 +84,32 @@ pub struct Summary {
     /// Per actuator whose command the torque-speed curve (Diss. 3.4.3) cut by more than 1 %:
     /// its name and the simulated time it was cut (s), longest first. Empty without the curve.
     pub torque_speed_limited: Vec<(String, f64)>,
+    /// Per actuator with a `velocity_limit` in the robot file (the Panda's), in robot order: its
+    /// joint's fastest speed and when it first exceeded the limit. The simulator does not
+    /// enforce the limit; a real arm faults there (the endpoint's supervisor trips on it).
+    pub joint_velocity_limits: Vec<VelocityLimitSummary>,
+    /// The largest max_speed / limit over `joint_velocity_limits` (over 1: a limit was
+    /// exceeded); None without velocity limits. A scalar for `ctl sweep` metrics.
+    pub max_velocity_limit_ratio: Option<f64>,
     /// What the controller measured (tracking errors, solver statistics).
     pub controller: Option<serde_json::Value>,
     /// The longest phase with no robot contact point touching anything (jumps), if any.
     pub flight: Option<FlightSummary>,
     /// The task's `[success]` criteria, evaluated over the run (absent without `[success]`).
     pub success: Option<SuccessSummary>,
+}
+
+/// One actuator's joint speed against its robot-file `velocity_limit`.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct VelocityLimitSummary {
+    /// Actuator name.
+    pub actuator: String,
+    /// The limit, rad/s (or m/s).
+    pub limit: f64,
+    /// Largest |joint velocity| over the run.
+    pub max_speed: f64,
+    /// First simulated time the speed exceeded the limit (s), if it did.
+    pub first_exceeded_at: Option<f64>,
 }
 
 /// The longest flight phase of a run: all robot contact points free for at least 20 ms.
@@ -629,10 +649,31 @@ pub fn simulate(
         faults: Vec::new(),
         run_dir: None,
         torque_speed_limited: Vec::new(),
+        joint_velocity_limits: Vec::new(),
+        max_velocity_limit_ratio: None,
         controller: None,
         flight: None,
         success: None,
     };
+    // (summary, velocity index) per actuator with a velocity limit.
+    let mut speed_limits: Vec<(VelocityLimitSummary, usize)> = task
+        .robot
+        .actuators
+        .iter()
+        .filter_map(|a| {
+            let limit = a.velocity_limit?;
+            let w = sim.world().actuators.iter().find(|w| w.name == a.name)?;
+            Some((
+                VelocityLimitSummary {
+                    actuator: a.name.clone(),
+                    limit,
+                    max_speed: 0.0,
+                    first_exceeded_at: None,
+                },
+                w.v_idx,
+            ))
+        })
+        .collect();
     let mut slip = vec![0.0f64; npoints];
     let mut last_contact: Vec<Option<Vector3<f64>>> = vec![None; npoints];
     let mut iters_total = 0usize;
@@ -707,6 +748,13 @@ pub fn simulate(
             let tilt = z.dot(z0).clamp(-1.0, 1.0).acos().to_degrees();
             o.max_tilt_deg = o.max_tilt_deg.max(tilt);
         }
+        for (l, iv) in speed_limits.iter_mut() {
+            let speed = sim.v()[*iv].abs();
+            l.max_speed = l.max_speed.max(speed);
+            if speed > l.limit && l.first_exceeded_at.is_none() {
+                l.first_exceeded_at = Some(sim.time());
+            }
+        }
         monitor.after_step(&sim);
         observer.on_step(&sim, &commanded);
         if !sim.q().iter().chain(sim.v().iter()).all(|x| x.is_finite()) {
@@ -743,6 +791,12 @@ pub fn simulate(
         .collect();
     s.torque_speed_limited
         .sort_by(|a, b| b.1.total_cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+    s.joint_velocity_limits = speed_limits.into_iter().map(|(l, _)| l).collect();
+    s.max_velocity_limit_ratio = s
+        .joint_velocity_limits
+        .iter()
+        .map(|l| l.max_speed / l.limit)
+        .reduce(f64::max);
     s.controller = ctrl.report();
     (s.flight, s.success) = monitor.finish(s.ending);
     Ok((s, sim))
