@@ -376,13 +376,11 @@ fn penalize_input_change_false_puts_r_on_the_input_itself() {
                 "penalize_input_change = true\n",
                 "penalize_input_change = false\n",
             );
-            let dir = std::env::temp_dir().join(format!("ctl_pic_{}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
+            let dir = tempfile::tempdir().unwrap();
             let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("robots");
             let src = src.replace("../robots/", &format!("{}/", robot.display()));
-            std::fs::write(dir.join("g.toml"), src).unwrap();
-            g = load_gains(dir.join("g.toml")).unwrap().c3.unwrap();
-            std::fs::remove_dir_all(&dir).ok();
+            std::fs::write(dir.path().join("g.toml"), src).unwrap();
+            g = load_gains(dir.path().join("g.toml")).unwrap().c3.unwrap();
         }
         assert_eq!(g.penalize_input_change, expect);
         let projection = Projection::C3Plus;
