@@ -137,18 +137,32 @@ fn bench_tray(c: &mut Criterion) {
             );
         }
     }
-    // The optional λ ≥ 0 bounds of the QP step (`lambda_nonnegative`, off in the gains).
-    {
+    // The optional λ ≥ 0 bounds of the QP step (`lambda_nonnegative`, off in the gains): the
+    // Riccati backend solves them by the primal-dual active set (riccati/pdas.rs); the dense
+    // backend's dual active set is the baseline.
+    for backend in [QpBackend::Riccati, QpBackend::Dense] {
         let costs = tray_costs(&g, Projection::C3Plus, model.num_lambda(), x_des.clone());
         let mut opts = tray_options(&g, Projection::C3Plus);
         opts.parallel = false;
         opts.lambda_nonnegative = true;
+        opts.qp_backend = backend;
         let mut c3 = C3::new(lcs.clone(), costs, opts).unwrap();
-        group.bench_function("c3plus/riccati_lambda_nonnegative", |b| {
+        let name = format!(
+            "c3plus/{}_lambda_nonnegative",
+            format!("{backend:?}").to_lowercase()
+        );
+        group.bench_function(name, |b| {
             b.iter(|| {
                 black_box(c3.solve(black_box(&x0)).unwrap());
             })
         });
+        let s = c3.stats();
+        eprintln!(
+            "  λ ≥ 0 {backend:?}: last solve {:.0} µs (QP {:.0} µs), primal-dual fallbacks {}",
+            s.total_time * 1e6,
+            s.qp_time * 1e6,
+            s.qp_pdas_fallbacks
+        );
     }
     let mut mpc = tray_mpc(&g, Projection::C3Plus, x_des.clone()).unwrap();
     group.bench_function("c3plus/cycle", |b| {

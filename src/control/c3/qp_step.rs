@@ -102,6 +102,11 @@ impl QpStep {
         }
     }
 
+    /// Primal-dual active-set solves (λ ≥ 0) that the dual active set had to finish.
+    pub(crate) fn pdas_fallbacks(&self) -> usize {
+        self.riccati.pdas_fallbacks
+    }
+
     fn nvar(&self) -> usize {
         self.horizon * self.nz + self.n
     }

@@ -24,6 +24,8 @@ use super::lcs::Lcs;
 use super::solver::{C3Costs, C3Options};
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
+mod pdas;
+
 /// Why the Riccati QP step did not solve.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub(crate) enum RiccatiError {
@@ -76,6 +78,12 @@ pub(crate) struct RiccatiQp {
     /// Knot-0 Hessian in w (for the pinned λ₀ case) and the u-block factor.
     hww0: DMatrix<f64>,
     chol_u0: Option<Cholesky<f64, Dyn>>,
+    /// Solve by the primal-dual active set ([`pdas`]) first: with λ ≥ 0 bounds.
+    pdas: bool,
+    /// The last primal-dual active set (the next solve's start).
+    pdas_active: Vec<bool>,
+    /// Primal-dual solves that did not converge and were finished by the dual active set.
+    pub(crate) pdas_fallbacks: usize,
 }
 
 /// A trajectory: y_i = [x_i; λ_i; u_i] for i < N, and x_N.
@@ -135,6 +143,7 @@ impl RiccatiQp {
         self.x0 = x0.clone();
         self.lambda0 = lambda0.cloned();
         self.bounds.clear();
+        self.pdas = opts.lambda_nonnegative;
         let mut push = |knot: usize, var: usize, lo: Option<f64>, hi: Option<f64>| {
             if let Some(l) = lo.filter(|l| l.is_finite()) {
                 self.bounds.push(Bound {
@@ -386,13 +395,32 @@ impl RiccatiQp {
         g: &DVector<f64>,
         t: &[DVector<f64>],
     ) -> Result<(Vec<DVector<f64>>, DVector<f64>), RiccatiError> {
-        self.factor(g)?;
-        let nn = self.horizon;
+        let pdas = if self.pdas {
+            let mut active = std::mem::take(&mut self.pdas_active);
+            let y = self.solve_pdas(g, t, &mut active);
+            if y.is_ok() {
+                self.pdas_active = active;
+            } else {
+                self.pdas_fallbacks += 1;
+            }
+            y.ok()
+        } else {
+            None
+        };
         let (n, m, k) = (self.n, self.m, self.k);
-        let (hx, hw): (Vec<_>, Vec<_>) = (0..nn).map(|i| self.knot_linear(i, g, &t[i])).unzip();
-        let p_n = -(&self.q[nn] * &self.x_des[nn]);
-        let mut y = self.solve_linear(&hx, &hw, &p_n, true);
-        self.active_set(&mut y)?;
+        let y = match pdas {
+            Some(y) => y,
+            None => {
+                self.factor(g)?;
+                let nn = self.horizon;
+                let (hx, hw): (Vec<_>, Vec<_>) =
+                    (0..nn).map(|i| self.knot_linear(i, g, &t[i])).unzip();
+                let p_n = -(&self.q[nn] * &self.x_des[nn]);
+                let mut y = self.solve_linear(&hx, &hw, &p_n, true);
+                self.active_set(&mut y)?;
+                y
+            }
+        };
         let z =
             y.0.iter()
                 .enumerate()

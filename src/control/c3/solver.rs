@@ -194,6 +194,9 @@ pub struct SolveStats {
     pub consensus_residual: f64,
     /// QP steps of this solve the Riccati backend handed to the dense solver.
     pub qp_dense_fallbacks: usize,
+    /// QP steps of this solve (λ ≥ 0) whose primal-dual active set did not converge and that
+    /// the dual active set finished (`riccati/pdas.rs`).
+    pub qp_pdas_fallbacks: usize,
 }
 
 /// The C3 contact-implicit MPC solver.
@@ -374,8 +377,10 @@ impl C3 {
             self.shift_warm_starts();
         }
         let fallbacks = self.qp.fallbacks;
+        let pdas_fallbacks = self.qp.pdas_fallbacks();
         let result = self.admm(x0);
         self.stats.qp_dense_fallbacks = self.qp.fallbacks - fallbacks;
+        self.stats.qp_pdas_fallbacks = self.qp.pdas_fallbacks() - pdas_fallbacks;
         match result {
             Ok(()) => {}
             Err(e) => {

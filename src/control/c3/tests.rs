@@ -619,7 +619,8 @@ fn shifted_warm_starts_with_active_input_bounds_give_the_cold_plans() {
 }
 
 /// A random LCS QP step (n, m, k) with bounds, solved by the Riccati step and by Clarabel on
-/// the dense assembly of the same problem.
+/// the dense assembly of the same problem: the largest difference, and whether a primal-dual
+/// active-set solve (λ ≥ 0) was finished by the dual active set.
 fn riccati_vs_clarabel(
     c3: &C3,
     x0: &DVector<f64>,
@@ -627,7 +628,7 @@ fn riccati_vs_clarabel(
     u_prev: Option<&[DVector<f64>]>,
     g: &DVector<f64>,
     t: &[DVector<f64>],
-) -> Option<f64> {
+) -> Option<(f64, bool)> {
     let mut step = QpStep::new(&c3.lcs, &c3.options);
     step.setup(&c3.lcs, &c3.costs, &c3.options, x0, lambda0, u_prev);
     let out = step.solve(0, g, t);
@@ -675,7 +676,7 @@ fn riccati_vs_clarabel(
     }
     let (fr, fc) = (step.qp.objective(&y), step.qp.objective(&reference.x));
     assert!(fr <= fc + 1e-7 * fc.abs().max(1.0), "{fr} vs {fc}");
-    Some((&y - &reference.x).amax())
+    Some(((&y - &reference.x).amax(), step.pdas_fallbacks() > 0))
 }
 
 #[test]
@@ -775,7 +776,7 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
             fo.z.iter()
                 .any(|z| z.rows(n + m, k).iter().any(|&u| !(-0.3..=0.4).contains(&u)));
         match riccati_vs_clarabel(&c3, &x0, lambda0.as_ref(), Some(&u_prev), &g, &t) {
-            Some(diff) => {
+            Some((diff, _)) => {
                 solved += 1;
                 active_seen += usize::from(binding);
                 assert!(diff < 1e-6, "trial {trial}: {diff}");
@@ -805,7 +806,10 @@ fn riccati_qp_step_matches_clarabel_on_the_tray_lcs() {
     let (n, m, k) = lcs.dims();
     assert_eq!((n, m, k), (19, 28, 3));
     let mut rng = ChaCha8Rng::seed_from_u64(12);
-    for projection in [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }] {
+    let cases = [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }]
+        .into_iter()
+        .flat_map(|p| [(p, false), (p, true)]);
+    for (projection, lambda_nonnegative) in cases {
         let qd: Vec<f64> = [
             150.0, 150.0, 150.0, 0.0, 1.0, 1.0, 0.0, 15000.0, 15000.0, 15000.0,
         ]
@@ -848,6 +852,7 @@ fn riccati_qp_step_matches_clarabel_on_the_tray_lcs() {
             u_max: Some(DVector::from_vec(vec![10.0, 10.0, 30.0])),
             x_min: Some(lo),
             x_max: Some(hi),
+            lambda_nonnegative,
             ..C3Options::default()
         };
         let c3 = C3::new(lcs.clone(), costs, opts).unwrap();
@@ -859,9 +864,132 @@ fn riccati_qp_step_matches_clarabel_on_the_tray_lcs() {
                     v
                 })
                 .collect();
-            let diff =
+            let (diff, fell_back) =
                 riccati_vs_clarabel(&c3, &x, None, None, &(&g * scale), &t).expect("feasible");
-            assert!(diff < 1e-6, "{projection:?} ×{scale}: {diff}");
+            // With many λ bounds active (a degenerate optimum) Clarabel's interior point stops
+            // about 1e-5 from the vertex; the exact dense solver agrees with the Riccati step to
+            // 1e-6 inside riccati_vs_clarabel either way.
+            let tol = if lambda_nonnegative { 1e-4 } else { 1e-6 };
+            assert!(
+                diff < tol,
+                "{projection:?} λ≥0 {lambda_nonnegative} ×{scale}: {diff}"
+            );
+            // With λ ≥ 0 the primal-dual active set solves the tray's problems by itself.
+            assert!(
+                !fell_back,
+                "{projection:?} ×{scale}: the dual active set finished"
+            );
         }
     }
+}
+
+#[test]
+fn nonnegative_force_qp_steps_match_clarabel_and_rarely_need_the_dual_active_set() {
+    // λ ≥ 0 bounds every force of every knot, so many bounds bind at once: the case the
+    // primal-dual active set (riccati/pdas.rs) is for. It must give Clarabel's optimum, with
+    // and without state bounds and a pinned λ₀, and converge by itself on nearly all problems
+    // (a non-converged solve is finished by the dual active set, which the comparison covers).
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let (mut solved, mut fell_back, mut held) = (0, 0, 0);
+    for trial in 0..120 {
+        let (n, m, k, nn) = (
+            rng.random_range(2..7),
+            rng.random_range(2..8),
+            rng.random_range(1..4),
+            rng.random_range(1..6),
+        );
+        let knots: Vec<LcsKnot> = (0..nn)
+            .map(|_| LcsKnot {
+                A: DMatrix::identity(n, n) + rand_mat(&mut rng, n, n, 0.3),
+                B: rand_mat(&mut rng, n, k, 1.0),
+                D: rand_mat(&mut rng, n, m, 1.0),
+                d: rand_vec(&mut rng, n, 0.2),
+                E: rand_mat(&mut rng, m, n, 1.0),
+                F: {
+                    let f = rand_mat(&mut rng, m, m, 1.0);
+                    &f * f.transpose() + DMatrix::identity(m, m) * 0.1
+                },
+                H: rand_mat(&mut rng, m, k, 1.0),
+                c: rand_vec(&mut rng, m, 1.0),
+            })
+            .collect();
+        let lcs = Lcs::new(knots, 0.1).unwrap();
+        let projection = [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }][trial % 2];
+        let nz = n
+            + m
+            + k
+            + if projection == Projection::C3Plus {
+                m
+            } else {
+                0
+            };
+        let diag = |rng: &mut ChaCha8Rng, len: usize| {
+            DMatrix::from_diagonal(&DVector::from_fn(len, |_, _| rng.random_range(0.1..3.0)))
+        };
+        let costs = C3Costs {
+            q: (0..=nn).map(|_| diag(&mut rng, n)).collect(),
+            r: (0..nn).map(|_| diag(&mut rng, k)).collect(),
+            g: DVector::from_fn(nz, |_, _| rng.random_range(0.1..2.0)),
+            u: DVector::from_element(nz, 1.0),
+            x_des: (0..=nn).map(|_| rand_vec(&mut rng, n, 1.0)).collect(),
+        };
+        let state_bounds = trial % 3 != 0;
+        let opts = C3Options {
+            projection,
+            scale_lcs: false,
+            u_min: Some(DVector::from_element(k, -0.3)),
+            u_max: Some(DVector::from_element(k, 0.4)),
+            x_min: state_bounds.then(|| DVector::from_element(n, -0.5)),
+            x_max: state_bounds.then(|| DVector::from_element(n, 0.6)),
+            lambda_nonnegative: true,
+            ..C3Options::default()
+        };
+        let c3 = C3::new(lcs, costs, opts).unwrap();
+        let x0 = rand_vec(&mut rng, n, 0.5);
+        let g = c3.costs.g.clone() * 2.0;
+        // Targets pulling the forces negative make the λ bounds bind.
+        let t: Vec<DVector<f64>> = (0..nn)
+            .map(|_| {
+                let mut v = rand_vec(&mut rng, nz, 1.0);
+                v.rows_mut(n, m).add_scalar_mut(-0.5);
+                v
+            })
+            .collect();
+        let u_prev: Vec<DVector<f64>> = (0..nn).map(|_| rand_vec(&mut rng, k, 0.3)).collect();
+        let lambda0 = (trial % 4 == 0).then(|| rand_vec(&mut rng, m, 1.0).abs());
+        let Some((diff, fb)) =
+            riccati_vs_clarabel(&c3, &x0, lambda0.as_ref(), Some(&u_prev), &g, &t)
+        else {
+            continue;
+        };
+        assert!(diff < 1e-6, "trial {trial}: {diff}");
+        solved += 1;
+        fell_back += usize::from(fb);
+        let mut step = QpStep::new(&c3.lcs, &c3.options);
+        step.setup(
+            &c3.lcs,
+            &c3.costs,
+            &c3.options,
+            &x0,
+            lambda0.as_ref(),
+            Some(&u_prev),
+        );
+        let out = step.solve(0, &g, &t).unwrap();
+        let first = usize::from(lambda0.is_some());
+        held += out.z[first..]
+            .iter()
+            .flat_map(|z| z.rows(n, m).iter().copied().collect::<Vec<_>>())
+            .filter(|l| l.abs() < 1e-9)
+            .count();
+    }
+    eprintln!("{solved} solved, {fell_back} finished by the dual active set, {held} forces at 0");
+    assert!(solved >= 80, "{solved} solved");
+    assert!(
+        held >= 5 * solved,
+        "{held} forces held at 0 over {solved} problems"
+    );
+    assert!(
+        fell_back * 20 <= solved,
+        "{fell_back} of {solved} fell back"
+    );
 }
