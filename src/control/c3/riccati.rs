@@ -16,6 +16,11 @@
 //! ends at the exact optimum (or reports infeasibility). No warm start: a solve is a few
 //! hundred microseconds at tray size, and the result does not depend on one.
 //!
+//! With λ ≥ 0 (`C3Options::lambda_nonnegative`) a hundred or more bounds bind at once, and
+//! adding them one by one costs tens of milliseconds; those problems are solved first by the
+//! primal-dual active set of [`pdas`] (the whole set updated per iteration, warm-started from
+//! the last solve's), which hands a non-converged solve to the dual active set above.
+//!
 //! The recursion needs each knot's Hessian in w (after adding the cost-to-go) to be positive
 //! definite — true whenever R ≻ 0 and the λ consensus weight is > 0 (C3's case); otherwise it
 //! reports [`RiccatiError::NotConvex`] and [`super::qp_step`] falls back to the dense solver.
@@ -144,6 +149,9 @@ impl RiccatiQp {
         self.lambda0 = lambda0.cloned();
         self.bounds.clear();
         self.pdas = opts.lambda_nonnegative;
+        if !opts.warm_start {
+            self.pdas_active.clear();
+        }
         let mut push = |knot: usize, var: usize, lo: Option<f64>, hi: Option<f64>| {
             if let Some(l) = lo.filter(|l| l.is_finite()) {
                 self.bounds.push(Bound {

@@ -577,12 +577,14 @@ fn shifted_warm_starts_with_active_input_bounds_give_the_cold_plans() {
     // Tight input bounds are active at the start; each QP sub-problem's active set is carried
     // to the next solve shifted by one knot. Warm and cold solves must give the same plans
     // (the warm set is only a starting guess), with and without the input-change penalty.
+    // With λ ≥ 0 the QP steps' primal-dual active sets are carried over as well.
     for projection in [Projection::C3Plus, Projection::Qp { alpha: 0.01 }] {
-        for penalize in [false, true] {
+        for (penalize, nonnegative) in [(false, false), (true, false), (false, true)] {
             let run = |warm: bool| {
                 let mut c3 = cartpole_c3_with(projection, |o| {
                     o.warm_start = warm;
                     o.penalize_input_change = penalize;
+                    o.lambda_nonnegative = nonnegative;
                     o.u_min = Some(DVector::from_element(1, -4.0));
                     o.u_max = Some(DVector::from_element(1, 4.0));
                 });
