@@ -620,6 +620,44 @@ fn shifted_warm_starts_with_active_input_bounds_give_the_cold_plans() {
     }
 }
 
+/// A random LCS with a positive definite F (a P-matrix LCP per knot): 2-6 states, forces in
+/// `m_range`, 1-3 inputs, 1-5 knots; and the projection to test it with (C3+ or the exact
+/// MIQP, alternating with `trial`).
+fn random_lcs(
+    rng: &mut ChaCha8Rng,
+    m_range: std::ops::Range<usize>,
+    trial: usize,
+) -> (Lcs, Projection) {
+    let (n, m, k, nn) = (
+        rng.random_range(2..7),
+        rng.random_range(m_range),
+        rng.random_range(1..4),
+        rng.random_range(1..6),
+    );
+    let knots: Vec<LcsKnot> = (0..nn)
+        .map(|_| LcsKnot {
+            A: DMatrix::identity(n, n) + rand_mat(rng, n, n, 0.3),
+            B: rand_mat(rng, n, k, 1.0),
+            D: rand_mat(rng, n, m, 1.0),
+            d: rand_vec(rng, n, 0.2),
+            E: rand_mat(rng, m, n, 1.0),
+            F: {
+                let f = rand_mat(rng, m, m, 1.0);
+                &f * f.transpose() + DMatrix::identity(m, m) * 0.1
+            },
+            H: rand_mat(rng, m, k, 1.0),
+            c: rand_vec(rng, m, 1.0),
+        })
+        .collect();
+    let projection = [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }][trial % 2];
+    (Lcs::new(knots, 0.1).unwrap(), projection)
+}
+
+/// A random positive diagonal weight matrix (entries in [0.1, 3)).
+fn rand_diag(rng: &mut ChaCha8Rng, len: usize) -> DMatrix<f64> {
+    DMatrix::from_diagonal(&DVector::from_fn(len, |_, _| rng.random_range(0.1..3.0)))
+}
+
 /// A random LCS QP step (n, m, k) with bounds, solved by the Riccati step and by Clarabel on
 /// the dense assembly of the same problem: the largest difference, and whether a primal-dual
 /// active-set solve (λ ≥ 0) was finished by the dual active set.
@@ -686,29 +724,8 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let (mut active_seen, mut solved, mut infeasible) = (0, 0, 0);
     for trial in 0..40 {
-        let (n, m, k, nn) = (
-            rng.random_range(2..7),
-            rng.random_range(1..6),
-            rng.random_range(1..4),
-            rng.random_range(1..6),
-        );
-        let knots: Vec<LcsKnot> = (0..nn)
-            .map(|_| LcsKnot {
-                A: DMatrix::identity(n, n) + rand_mat(&mut rng, n, n, 0.3),
-                B: rand_mat(&mut rng, n, k, 1.0),
-                D: rand_mat(&mut rng, n, m, 1.0),
-                d: rand_vec(&mut rng, n, 0.2),
-                E: rand_mat(&mut rng, m, n, 1.0),
-                F: {
-                    let f = rand_mat(&mut rng, m, m, 1.0);
-                    &f * f.transpose() + DMatrix::identity(m, m) * 0.1
-                },
-                H: rand_mat(&mut rng, m, k, 1.0),
-                c: rand_vec(&mut rng, m, 1.0),
-            })
-            .collect();
-        let lcs = Lcs::new(knots, 0.1).unwrap();
-        let projection = [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }][trial % 2];
+        let (lcs, projection) = random_lcs(&mut rng, 1..6, trial);
+        let ((n, m, k), nn) = (lcs.dims(), lcs.horizon());
         let nz = n
             + m
             + k
@@ -717,11 +734,8 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
             } else {
                 0
             };
-        let diag = |rng: &mut ChaCha8Rng, len: usize| {
-            DMatrix::from_diagonal(&DVector::from_fn(len, |_, _| rng.random_range(0.1..3.0)))
-        };
-        let q: Vec<DMatrix<f64>> = (0..=nn).map(|_| diag(&mut rng, n)).collect();
-        let r: Vec<DMatrix<f64>> = (0..nn).map(|_| diag(&mut rng, k)).collect();
+        let q: Vec<DMatrix<f64>> = (0..=nn).map(|_| rand_diag(&mut rng, n)).collect();
+        let r: Vec<DMatrix<f64>> = (0..nn).map(|_| rand_diag(&mut rng, k)).collect();
         let costs = C3Costs {
             q,
             r,
@@ -894,29 +908,8 @@ fn nonnegative_force_qp_steps_match_clarabel_and_rarely_need_the_dual_active_set
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let (mut solved, mut fell_back, mut held) = (0, 0, 0);
     for trial in 0..120 {
-        let (n, m, k, nn) = (
-            rng.random_range(2..7),
-            rng.random_range(2..8),
-            rng.random_range(1..4),
-            rng.random_range(1..6),
-        );
-        let knots: Vec<LcsKnot> = (0..nn)
-            .map(|_| LcsKnot {
-                A: DMatrix::identity(n, n) + rand_mat(&mut rng, n, n, 0.3),
-                B: rand_mat(&mut rng, n, k, 1.0),
-                D: rand_mat(&mut rng, n, m, 1.0),
-                d: rand_vec(&mut rng, n, 0.2),
-                E: rand_mat(&mut rng, m, n, 1.0),
-                F: {
-                    let f = rand_mat(&mut rng, m, m, 1.0);
-                    &f * f.transpose() + DMatrix::identity(m, m) * 0.1
-                },
-                H: rand_mat(&mut rng, m, k, 1.0),
-                c: rand_vec(&mut rng, m, 1.0),
-            })
-            .collect();
-        let lcs = Lcs::new(knots, 0.1).unwrap();
-        let projection = [Projection::C3Plus, Projection::Miqp { big_m: 1000.0 }][trial % 2];
+        let (lcs, projection) = random_lcs(&mut rng, 2..8, trial);
+        let ((n, m, k), nn) = (lcs.dims(), lcs.horizon());
         let nz = n
             + m
             + k
@@ -925,12 +918,9 @@ fn nonnegative_force_qp_steps_match_clarabel_and_rarely_need_the_dual_active_set
             } else {
                 0
             };
-        let diag = |rng: &mut ChaCha8Rng, len: usize| {
-            DMatrix::from_diagonal(&DVector::from_fn(len, |_, _| rng.random_range(0.1..3.0)))
-        };
         let costs = C3Costs {
-            q: (0..=nn).map(|_| diag(&mut rng, n)).collect(),
-            r: (0..nn).map(|_| diag(&mut rng, k)).collect(),
+            q: (0..=nn).map(|_| rand_diag(&mut rng, n)).collect(),
+            r: (0..nn).map(|_| rand_diag(&mut rng, k)).collect(),
             g: DVector::from_fn(nz, |_, _| rng.random_range(0.1..2.0)),
             u: DVector::from_element(nz, 1.0),
             x_des: (0..=nn).map(|_| rand_vec(&mut rng, n, 1.0)).collect(),
