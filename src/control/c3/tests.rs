@@ -653,6 +653,27 @@ fn random_lcs(
     (Lcs::new(knots, 0.1).unwrap(), projection)
 }
 
+/// Random costs for `lcs` and `projection`: diagonal Q and R, G with entries in [g_min, 2), U = I
+/// and random targets (z has the gap copy η with C3+).
+fn random_costs(rng: &mut ChaCha8Rng, lcs: &Lcs, projection: Projection, g_min: f64) -> C3Costs {
+    let ((n, m, k), nn) = (lcs.dims(), lcs.horizon());
+    let nz = n
+        + m
+        + k
+        + if projection == Projection::C3Plus {
+            m
+        } else {
+            0
+        };
+    C3Costs {
+        q: (0..=nn).map(|_| rand_diag(rng, n)).collect(),
+        r: (0..nn).map(|_| rand_diag(rng, k)).collect(),
+        g: DVector::from_fn(nz, |_, _| rng.random_range(g_min..2.0)),
+        u: DVector::from_element(nz, 1.0),
+        x_des: (0..=nn).map(|_| rand_vec(rng, n, 1.0)).collect(),
+    }
+}
+
 /// A random positive diagonal weight matrix (entries in [0.1, 3)).
 fn rand_diag(rng: &mut ChaCha8Rng, len: usize) -> DMatrix<f64> {
     DMatrix::from_diagonal(&DVector::from_fn(len, |_, _| rng.random_range(0.1..3.0)))
@@ -726,23 +747,8 @@ fn riccati_qp_step_matches_clarabel_on_random_problems() {
     for trial in 0..40 {
         let (lcs, projection) = random_lcs(&mut rng, 1..6, trial);
         let ((n, m, k), nn) = (lcs.dims(), lcs.horizon());
-        let nz = n
-            + m
-            + k
-            + if projection == Projection::C3Plus {
-                m
-            } else {
-                0
-            };
-        let q: Vec<DMatrix<f64>> = (0..=nn).map(|_| rand_diag(&mut rng, n)).collect();
-        let r: Vec<DMatrix<f64>> = (0..nn).map(|_| rand_diag(&mut rng, k)).collect();
-        let costs = C3Costs {
-            q,
-            r,
-            g: DVector::from_fn(nz, |_, _| rng.random_range(0.0..2.0)),
-            u: DVector::from_element(nz, 1.0),
-            x_des: (0..=nn).map(|_| rand_vec(&mut rng, n, 1.0)).collect(),
-        };
+        let costs = random_costs(&mut rng, &lcs, projection, 0.0);
+        let nz = costs.g.len();
         let opts = C3Options {
             projection,
             scale_lcs: false,
@@ -910,21 +916,8 @@ fn nonnegative_force_qp_steps_match_clarabel_and_rarely_need_the_dual_active_set
     for trial in 0..120 {
         let (lcs, projection) = random_lcs(&mut rng, 2..8, trial);
         let ((n, m, k), nn) = (lcs.dims(), lcs.horizon());
-        let nz = n
-            + m
-            + k
-            + if projection == Projection::C3Plus {
-                m
-            } else {
-                0
-            };
-        let costs = C3Costs {
-            q: (0..=nn).map(|_| rand_diag(&mut rng, n)).collect(),
-            r: (0..nn).map(|_| rand_diag(&mut rng, k)).collect(),
-            g: DVector::from_fn(nz, |_, _| rng.random_range(0.1..2.0)),
-            u: DVector::from_element(nz, 1.0),
-            x_des: (0..=nn).map(|_| rand_vec(&mut rng, n, 1.0)).collect(),
-        };
+        let costs = random_costs(&mut rng, &lcs, projection, 0.1);
+        let nz = costs.g.len();
         let state_bounds = trial % 3 != 0;
         let opts = C3Options {
             projection,

@@ -147,21 +147,22 @@ impl RiccatiQp {
         let nn = self.horizon;
         let (n, m, k) = (self.n, self.m, self.k);
         let mut ff: Vec<DVector<f64>> = vec![DVector::zeros(0); nn];
-        let mut offsets: Vec<DVector<f64>> = vec![DVector::zeros(n); nn];
         let mut pv = p_n.clone();
         for i in (0..nn).rev() {
             let mut qx = hx[i].clone();
             let mut qw = hw[i].clone();
-            if affine {
+            // s = P_{i+1}·(offset of x_{i+1}) + p_{i+1}; a response has no offset.
+            let s = if affine {
                 let mut off = self.d[i].clone();
                 for &(c, v) in &red.held[i] {
                     off.axpy(v, &self.bw[i].column(c), 1.0);
                     qx.axpy(v, &st.hwx[i].row(c).transpose(), 1.0);
                     qw.axpy(v, &st.hww[i].column(c), 1.0);
                 }
-                offsets[i] = off;
-            }
-            let s = &red.p_mat[i + 1] * &offsets[i] + &pv;
+                &red.p_mat[i + 1] * off + &pv
+            } else {
+                pv.clone()
+            };
             qx += self.a[i].transpose() * &s;
             qw += self.bw[i].transpose() * &s;
             if let Some(ch) = &red.chol[i] {
