@@ -937,6 +937,8 @@ fn tray_retrieve_over_memq_reads_the_tray_from_object_states() {
         logged as f64 >= 0.9 * n as f64 && logged <= n,
         "{logged} on /objects, {n} received"
     );
+    // Every plan the OSC took from the C3 thread is on `/c3/plan`.
+    assert_eq!(count("/c3/plan"), plans, "plans logged");
     // And the plans act on it: the tray leaves its start (0.25 m from target 1) toward it.
     let closest = tray["targets"][0]["min_distance"].as_f64().unwrap();
     assert!(closest < 0.2, "target 1 came within {closest} m");

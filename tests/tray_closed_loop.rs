@@ -220,6 +220,91 @@ fn a_plan_is_not_used_before_its_solve_has_finished() {
     assert_eq!(c["mpc"]["plans_used"], 1);
 }
 
+/// The run log carries every plan the OSC took into use on `/c3/plan` (`ctl.C3Plan`), stamped
+/// with the time it was taken: its solve's start one modeled latency earlier, its N knots dt
+/// apart from the start plus the filtered solve time, the end-effector force inside the input
+/// bounds, and per named contact the plan's normal forces (the projection's, so never negative:
+/// the committed gains end on the projection) beside the final QP's. The first plan starts at
+/// the measured initial state.
+#[test]
+fn the_run_log_records_every_plan_on_c3_plan() {
+    let mut task = load_task(task_path(), &[]).expect("task loads");
+    task.task.duration = 0.3;
+    let dir = std::env::temp_dir().join(format!("ctl-plan-log-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = ctl::task::folder::run_in_folder(&task, &dir, &mut (), None).unwrap();
+    let c = summary.controller.as_ref().expect("controller report");
+    let used = c["mpc"]["plans_used"].as_u64().unwrap() as usize;
+    let log = ctl::log::read_log(dir.join("run.mcap")).unwrap();
+    assert_eq!(log.channel("/c3/plan").unwrap().schema_name, "ctl.C3Plan");
+    let msgs = ctl::log::read_messages(dir.join("run.mcap"), "/c3/plan").unwrap();
+    assert_eq!(msgs.len(), used, "one message per plan used");
+    assert_eq!(used, 11, "back to back every 25 ms, the first at 25 ms");
+    let names = [
+        "ee_0",
+        "ee_1",
+        "ee_2",
+        "support_0",
+        "support_1",
+        "support_2",
+        "support_3",
+    ];
+    let f = |v: &serde_json::Value| v.as_f64().expect("a number");
+    for (i, m) in msgs.iter().enumerate() {
+        let p = &m.value;
+        let (started, from) = (f(&p["solve_started"]), f(&p["used_from"]));
+        assert!(
+            (m.log_time as f64 * 1e-9 - from).abs() < 1e-6,
+            "stamped when used"
+        );
+        assert!(
+            (from - (i + 1) as f64 * 0.025).abs() < 1e-9,
+            "plan {i} used at {from}"
+        );
+        assert!((from - started - 0.025).abs() < 1e-9, "the modeled latency");
+        assert_eq!(p["target"], 0);
+        assert_eq!(p["fallback"], false);
+        assert!(f(&p["consensus_residual"]) >= 0.0);
+        let knots = p["knots"].as_array().unwrap();
+        assert_eq!(knots.len(), 5);
+        for (k, kn) in knots.iter().enumerate() {
+            let t = started + 0.025 + 0.075 * k as f64;
+            assert!((f(&kn["t"]) - t).abs() < 1e-9, "knot {k} at {}", kn["t"]);
+            let u = &kn["force"];
+            assert!(f(&u["x"]).abs() <= 10.0 + 1e-6 && f(&u["y"]).abs() <= 10.0 + 1e-6);
+            assert!((-1e-6..=30.0 + 1e-6).contains(&f(&u["z"])), "{u}");
+            for key in ["normal_force", "normal_force_qp"] {
+                let nf = kn[key].as_object().unwrap();
+                let keys: Vec<&str> = nf.keys().map(String::as_str).collect();
+                assert_eq!(keys, names, "{key}");
+                assert!(nf.values().all(|v| f(v).is_finite()));
+            }
+            assert!(
+                kn["normal_force"]
+                    .as_object()
+                    .unwrap()
+                    .values()
+                    .all(|v| f(v) >= -1e-9),
+                "the projection's forces are not negative: {}",
+                kn["normal_force"]
+            );
+        }
+    }
+    let k0 = &msgs[0].value["knots"][0];
+    let (ee, tray) = (&k0["ee_position"], &k0["tray_position"]);
+    let home = [0.5535, -0.0017, 0.4518];
+    for (a, (b, c)) in ["x", "y", "z"]
+        .iter()
+        .zip(home.iter().zip([0.7, 0.0, 0.49]))
+    {
+        assert!((f(&ee[a]) - b).abs() < 2e-3, "ee {a}: {}", ee[a]);
+        assert!((f(&tray[a]) - c).abs() < 1e-3, "tray {a}: {}", tray[a]);
+    }
+    assert!(f(&k0["tray_orientation"]["w"]) > 0.9999);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `tasks/tray_retrieve.toml` for `duration` s with the C3+ consensus weights w_Gλ = w_Gη
 /// replaced by `g_lambda`; the tray's distance to target 1 at the end and its closest approach.
 fn retrieve_progress(g_lambda: f64, duration: f64) -> (f64, f64) {

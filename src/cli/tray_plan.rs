@@ -13,7 +13,6 @@
 
 use super::inspect::parse_vec;
 use crate::config;
-use crate::control::c3::lcs_factory::ContactModel;
 use crate::control::c3::tray::NX;
 use crate::control::c3::{Lcs, Projection, C3};
 use crate::task::c3::tray_mpc;
@@ -88,19 +87,8 @@ pub(super) fn run(
         }
     };
     let model = mpc.model();
-    let rays = match model.contact_model {
-        ContactModel::Anitescu => 2 * model.friction_directions,
-        ContactModel::StewartTrinkle => 0,
-    };
-    let nc = model.num_contacts();
     let m = model.num_lambda();
-    let normal = |l: &DVector<f64>| -> Vec<f64> {
-        if rays > 0 {
-            (0..nc).map(|c| l.rows(c * rays, rays).sum()).collect()
-        } else {
-            l.rows(nc, nc).iter().copied().collect()
-        }
-    };
+    let normal = |l: &DVector<f64>| model.normal_forces(l.as_slice());
     let knots: Vec<_> = (0..plan.z.len())
         .map(|i| {
             let z = &plan.z[i];
@@ -126,7 +114,8 @@ pub(super) fn run(
         "state_names": names,
         "horizon": c3g.n,
         "dt": c3g.dt,
-        "contacts": nc,
+        "contacts": model.num_contacts(),
+        "contact_names": model.contact_names(),
         "x_final": plan.x.last().map(|x| x.as_slice().to_vec()),
         "knots": knots,
         "fallback": plan.fallback,

@@ -51,6 +51,8 @@ pub struct TickDiagnostics<'a> {
     pub fsm_state: i32,
     /// The OSC's diagnostics of the tick.
     pub osc: &'a crate::control::osc::OscDiagnostics,
+    /// The MPC plan taken into use in this tick, if one was (the tray tasks' C3).
+    pub plan: Option<&'a super::tray::PlanRecord>,
 }
 
 /// Zero torque.

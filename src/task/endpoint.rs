@@ -596,6 +596,8 @@ struct EndpointLog {
     sent: crate::log::Channel<NamedValues>,
     timing: crate::log::Channel<Json<TickRecord>>,
     osc: crate::log::Channel<Json<OscOutput>>,
+    /// `/c3/plan`, opened at the first plan.
+    plan: Option<crate::log::Channel<Json<super::tray::PlanRecord>>>,
     events: crate::log::Channel<Log>,
 }
 
@@ -661,6 +663,7 @@ impl EndpointLog {
             sent,
             timing,
             osc,
+            plan: None,
             events,
         })
     }
@@ -916,6 +919,15 @@ pub fn run_endpoint(
                 )?;
                 if diag.is_some() {
                     r.rec.write(&r.osc, t, &osc_msg)?;
+                }
+                if let Some(p) = diag.as_ref().and_then(|d| d.plan) {
+                    if r.plan.is_none() {
+                        let layout = super::logging::plan_layout()?;
+                        r.plan = Some(r.rec.channel(super::logging::PLAN_TOPIC, layout)?);
+                    }
+                    if let Some(ch) = &r.plan {
+                        r.rec.write(ch, t, p)?;
+                    }
                 }
                 let n = s.faults.len();
                 for f in &s.faults[n - events.len()..] {

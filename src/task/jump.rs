@@ -490,7 +490,11 @@ impl Controller for JumpController {
     fn diagnostics(&self) -> Option<super::controller::TickDiagnostics<'_>> {
         let fsm_state = self.fsm.current().map_or(-1, |p| p.state.0 as i32);
         let osc = self.osc.diagnostics();
-        Some(super::controller::TickDiagnostics { fsm_state, osc })
+        Some(super::controller::TickDiagnostics {
+            fsm_state,
+            osc,
+            plan: None,
+        })
     }
 }
 

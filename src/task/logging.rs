@@ -13,13 +13,14 @@
 use super::controller::TickDiagnostics;
 use super::endpoint::{fill_osc_output, osc_output_layout, OSC_TOPIC};
 use super::run::Observer;
+use super::tray::PlanRecord;
 use crate::endpoint::lcm::OscOutput;
-use crate::log::Json;
 use crate::log::{
     topics, Channel, ContactSample, Contacts, Description, Event, FrameTransforms, FramesLayout,
     JointSample, JointStates, Level, Log, LogError, NamedValues, NamedValuesLayout, Names,
     Recorder, RecorderOptions, RobotDescription, State, StateLayout, StateSample, Time, TimeSample,
 };
+use crate::log::{Json, JsonLayout};
 use crate::model::jacobian;
 use crate::sim::Simulator;
 use nalgebra::{Isometry3, Vector3};
@@ -27,6 +28,50 @@ use std::path::Path;
 
 /// Period of `/tf` and `/joint_states` (s).
 pub const TF_PERIOD: f64 = 0.01;
+
+/// The topic of the MPC's plans (the tray tasks' C3, [`PlanRecord`]), one message per plan.
+pub const PLAN_TOPIC: &str = "/c3/plan";
+
+/// The JSON Schema of [`PlanRecord`] (`ctl.C3Plan`).
+pub fn plan_layout() -> Result<JsonLayout, LogError> {
+    let num = serde_json::json!({"type": "number"});
+    let xyz = serde_json::json!({
+        "type": "object",
+        "properties": {"x": num, "y": num, "z": num}
+    });
+    let wxyz = serde_json::json!({
+        "type": "object",
+        "properties": {"w": num, "x": num, "y": num, "z": num}
+    });
+    JsonLayout::new(
+        "ctl.C3Plan",
+        serde_json::json!({
+            "type": "object",
+            "properties": {
+                "solve_started": num,
+                "used_from": num,
+                "target": {"type": "integer"},
+                "fallback": {"type": "boolean"},
+                "consensus_residual": num,
+                "knots": {
+                    "type": "array",
+                    "items": {
+                        "type": "object",
+                        "properties": {
+                            "t": num,
+                            "ee_position": xyz, "ee_velocity": xyz,
+                            "tray_position": xyz, "tray_orientation": wxyz,
+                            "tray_angular_velocity": xyz, "tray_velocity": xyz,
+                            "force": xyz,
+                            "normal_force": {"type": "object", "additionalProperties": num},
+                            "normal_force_qp": {"type": "object", "additionalProperties": num}
+                        }
+                    }
+                }
+            }
+        }),
+    )
+}
 
 /// Observer that records a simulation into an MCAP file.
 #[derive(Debug)]
@@ -43,6 +88,8 @@ pub struct RunLogger {
     /// `/osc`, opened at the first controller tick with diagnostics.
     osc: Option<Channel<Json<OscOutput>>>,
     osc_msg: OscOutput,
+    /// `/c3/plan`, opened at the first plan.
+    plan: Option<Channel<Json<PlanRecord>>>,
     link_frames: Vec<usize>,
     joint_q: Vec<usize>,
     joint_v: Vec<usize>,
@@ -131,6 +178,7 @@ impl RunLogger {
             events,
             osc: None,
             osc_msg: OscOutput::default(),
+            plan: None,
             samples: vec![
                 ContactSample {
                     active: false,
@@ -257,6 +305,28 @@ impl RunLogger {
         }
     }
 
+    /// Writes a plan on `/c3/plan` at time `t` (when it was taken into use).
+    pub fn write_plan(&mut self, t: f64, plan: &PlanRecord) {
+        if self.error.is_some() {
+            return;
+        }
+        let Some(rec) = self.rec.as_mut() else {
+            return;
+        };
+        let res = (|| -> Result<(), LogError> {
+            if self.plan.is_none() {
+                self.plan = Some(rec.channel::<Json<PlanRecord>>(PLAN_TOPIC, plan_layout()?)?);
+            }
+            if let Some(ch) = &self.plan {
+                rec.write(ch, t, plan)?;
+            }
+            Ok(())
+        })();
+        if let Err(e) = res {
+            self.error = Some(e.to_string());
+        }
+    }
+
     /// Finishes the file; returns the first error seen, if any.
     pub fn finish(&mut self) -> Option<String> {
         if let Some(rec) = self.rec.take() {
@@ -285,6 +355,9 @@ impl Observer for RunLogger {
         fill_osc_record(&mut msg, t, diag);
         self.write_osc(t, &msg);
         self.osc_msg = msg;
+        if let Some(p) = diag.plan {
+            self.write_plan(t, p);
+        }
     }
 }
 

@@ -362,7 +362,11 @@ impl Controller for OscController {
 
     fn diagnostics(&self) -> Option<super::controller::TickDiagnostics<'_>> {
         let osc = self.osc.diagnostics();
-        Some(super::controller::TickDiagnostics { fsm_state: 0, osc })
+        Some(super::controller::TickDiagnostics {
+            fsm_state: 0,
+            osc,
+            plan: None,
+        })
     }
 
     fn tick(&mut self, obs: &Observation) -> &[f64] {

@@ -38,10 +38,10 @@
 
 use super::controller::Controller;
 use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings};
-use super::tray_thread::{MpcThread, SolveResult};
+use super::tray_thread::{MpcThread, SolveResult, SolvedPlan};
 use super::{build_model, CoordinateMap, TaskError};
 use crate::config::{LoadedTask, TrayControllerConfig};
-use crate::control::c3::tray::{NQ, NU, NX};
+use crate::control::c3::tray::{TrayModel, NQ, NU, NX};
 use crate::control::c3::tray_mpc::TrayMpc;
 use crate::control::c3::Projection;
 use crate::control::osc::objective::{ObjectiveKind, Reference};
@@ -50,6 +50,8 @@ use crate::control::osc::{Osc, TickInput};
 use crate::model::constraints::BodyPoint;
 use crate::plant::Observation;
 use nalgebra::{DVector, Vector3};
+use serde::Serialize;
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 /// A plan as time-parameterised knots.
@@ -63,6 +65,131 @@ struct TimedPlan {
     x: Vec<DVector<f64>>,
     /// u_lcs per knot (3).
     u: Vec<Vector3<f64>>,
+    /// The plan as logged on `/c3/plan`.
+    record: PlanRecord,
+}
+
+/// A vector (m, m/s, rad/s or N) as logged: named components, as Foxglove's messages have.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Xyz {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl Xyz {
+    fn of(v: &[f64]) -> Self {
+        Xyz {
+            x: v[0],
+            y: v[1],
+            z: v[2],
+        }
+    }
+}
+
+/// A unit quaternion as logged (Diss. 3.1.1 order w, x, y, z).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Wxyz {
+    pub w: f64,
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// One MPC plan as the run log's `/c3/plan` carries it, one message per plan, stamped with the
+/// time the OSC took it into use. Foxglove plots its fields against time, e.g.
+/// `/c3/plan.knots[1].tray_position.z` (where the plan puts the tray one knot ahead) beside
+/// `/state.q.tray_z`, or `/c3/plan.knots[0].normal_force.ee_1`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanRecord {
+    /// Simulated (or robot) time at which the solve started from its x₀ (s).
+    pub solve_started: f64,
+    /// Time from which the OSC tracks it (s).
+    pub used_from: f64,
+    /// Index of the target it was solved for (Diss. Table 5.1 order).
+    pub target: usize,
+    /// True if a sub-problem failed and this is the solver's fallback plan.
+    pub fallback: bool,
+    /// max |z − δ| of the last ADMM iteration (λ scaled by `scale_lcs`): how far the QP's plan
+    /// is from the complementarity set.
+    pub consensus_residual: f64,
+    /// Knots 0..N−1 (Diss. 5.5.4: knot 0 at `solve_started` + the filtered solve time).
+    pub knots: Vec<PlanKnotRecord>,
+}
+
+/// One knot of a [`PlanRecord`]: the LCS state (Diss. 5.4.1), the end-effector force u_lcs the
+/// OSC tracks as λ_ee (eq. 5.13) and each contact's planned normal force. With
+/// `end_on_qp_step = false` the force and the contact forces are the last projection's, the
+/// states the final QP's (c3.md 2.5).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanKnotRecord {
+    /// Knot time (s).
+    pub t: f64,
+    pub ee_position: Xyz,
+    pub ee_velocity: Xyz,
+    pub tray_position: Xyz,
+    pub tray_orientation: Wxyz,
+    /// World frame (rad/s).
+    pub tray_angular_velocity: Xyz,
+    pub tray_velocity: Xyz,
+    /// u_lcs (N).
+    pub force: Xyz,
+    /// Per contact (`ee_0`.., `support_0`.., `wall`; N).
+    pub normal_force: BTreeMap<String, f64>,
+    /// The final QP's normal forces, the same contacts (N): the forces behind its states.
+    pub normal_force_qp: BTreeMap<String, f64>,
+}
+
+impl PlanRecord {
+    /// The record of the first `knots` knots of `solved`, the solve that started at `started`
+    /// with its knot 0 at `t0` and knots `dt` apart (`times` = (started, t0, dt)).
+    fn new(
+        model: &TrayModel,
+        names: &[String],
+        times: (f64, f64, f64),
+        target: usize,
+        solved: &SolvedPlan,
+        knots: usize,
+    ) -> Self {
+        let (started, t0, dt) = times;
+        let nl = model.num_lambda();
+        let forces = |l: &[f64]| -> BTreeMap<String, f64> {
+            names.iter().cloned().zip(model.normal_forces(l)).collect()
+        };
+        let knots = solved.z[..knots]
+            .iter()
+            .zip(&solved.lambda_qp)
+            .enumerate()
+            .map(|(i, (z, lambda_qp))| {
+                let x = z.as_slice();
+                PlanKnotRecord {
+                    t: t0 + i as f64 * dt,
+                    ee_position: Xyz::of(&x[0..3]),
+                    ee_velocity: Xyz::of(&x[NQ..NQ + 3]),
+                    tray_position: Xyz::of(&x[7..10]),
+                    tray_orientation: Wxyz {
+                        w: x[3],
+                        x: x[4],
+                        y: x[5],
+                        z: x[6],
+                    },
+                    tray_angular_velocity: Xyz::of(&x[NQ + 3..NQ + 6]),
+                    tray_velocity: Xyz::of(&x[NQ + 6..NQ + 9]),
+                    force: Xyz::of(&x[NX + nl..NX + nl + NU]),
+                    normal_force: forces(&x[NX..NX + nl]),
+                    normal_force_qp: forces(lambda_qp.as_slice()),
+                }
+            })
+            .collect();
+        PlanRecord {
+            solve_started: started,
+            used_from: t0,
+            target,
+            fallback: solved.fallback,
+            consensus_residual: solved.consensus_residual,
+            knots,
+        }
+    }
 }
 
 impl TimedPlan {
@@ -219,6 +346,11 @@ pub struct TrayController {
     ee_override: Option<Override>,
     /// The LCS state the last solve started from (after eq. 5.12).
     last_x0: Option<DVector<f64>>,
+    /// The MPC's model (for the logged plans' contact forces) and its contact names.
+    lcs_model: TrayModel,
+    contact_names: Vec<String>,
+    /// True in the tick in which the active plan was taken into use.
+    plan_fresh: bool,
 }
 
 /// Where the tray controller's MPC is solved.
@@ -365,6 +497,7 @@ pub fn build(
     .map_err(|e| setup(format!("tray C3: {e}")))?;
     let model = mpc.model();
     let (ee_mass, gravity, n_lambda) = (model.ee_mass, model.gravity, model.num_lambda());
+    let (lcs_model, contact_names) = (model.clone(), model.contact_names());
     let (nq, nv, nobj) = (m.nq, m.nv, objectives.len());
     let input = TickInput {
         references: vec![None; nobj],
@@ -430,6 +563,9 @@ pub fn build(
         first_error: None,
         ee_override: None,
         last_x0: None,
+        lcs_model,
+        contact_names,
+        plan_fresh: false,
     })
 }
 
@@ -505,10 +641,10 @@ impl TrayController {
             Planner::Stopped => return,
         };
         let wall = Instant::now();
-        let result = mpc
-            .solve(&x)
-            .map(|p| (p.z.clone(), p.fallback))
-            .map_err(|e| e.to_string());
+        let result = match mpc.solve(&x) {
+            Ok(_) => Ok(SolvedPlan::of(mpc)),
+            Err(e) => Err(e.to_string()),
+        };
         let elapsed = wall.elapsed().as_secs_f64();
         let latency = if self.cfg.measured_latency {
             elapsed.max(1e-4)
@@ -553,10 +689,11 @@ impl TrayController {
         };
         self.next_solve_at = t + latency;
         match result {
-            Ok((z, fallback)) => {
-                if fallback {
+            Ok(solved) => {
+                if solved.fallback {
                     self.mpc_fallbacks += 1;
                 }
+                let z = &solved.z;
                 let nl = self.n_lambda;
                 let knots = self.horizon.min(z.len());
                 let plan = TimedPlan {
@@ -570,6 +707,14 @@ impl TrayController {
                         .iter()
                         .map(|z| Vector3::new(z[NX + nl], z[NX + nl + 1], z[NX + nl + 2]))
                         .collect(),
+                    record: PlanRecord::new(
+                        &self.lcs_model,
+                        &self.contact_names,
+                        (t, t + self.tau_bar, self.plan_dt),
+                        self.current,
+                        &solved,
+                        knots,
+                    ),
                 };
                 debug_assert_eq!(NU, 3);
                 self.pending = Some((t + latency, plan));
@@ -613,6 +758,7 @@ impl TrayController {
 
     fn tick_inner(&mut self, obs: &Observation) {
         let t = obs.t;
+        self.plan_fresh = false;
         self.map.apply(&obs.q, &obs.v, &mut self.q, &mut self.v);
         // Kinematics first: the LCS state and the references come from them; the objectives
         // are evaluated once the references are set.
@@ -657,8 +803,12 @@ impl TrayController {
         self.poll_thread(t);
         if let Some((ready, _)) = &self.pending {
             if t + 1e-9 >= *ready {
-                self.active = self.pending.take().map(|(_, p)| p);
+                self.active = self.pending.take().map(|(_, mut p)| {
+                    p.record.used_from = t;
+                    p
+                });
                 self.plans_used += 1;
+                self.plan_fresh = true;
             }
         }
         let thread_busy = matches!(&self.planner, Planner::Thread(th) if th.busy());
@@ -843,6 +993,11 @@ impl Controller for TrayController {
         Some(super::controller::TickDiagnostics {
             fsm_state: self.current as i32,
             osc: self.osc.diagnostics(),
+            plan: if self.plan_fresh {
+                self.active.as_ref().map(|p| &p.record)
+            } else {
+                None
+            },
         })
     }
 

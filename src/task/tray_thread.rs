@@ -21,9 +21,36 @@ struct Job {
     x_des: DVector<f64>,
 }
 
-/// A solve's outcome: the plan's knots `z_k = [x_k, λ_k, u_k]` and whether C3 fell back to an
-/// earlier plan, or the solver's error.
-pub type SolveResult = Result<(Vec<DVector<f64>>, bool), String>;
+/// What the tray controller keeps of a solve.
+#[derive(Debug, Clone)]
+pub struct SolvedPlan {
+    /// The plan's knots `z_k = [x_k, λ_k, u_k]` (c3.md 2.5's z_sol, λ unscaled).
+    pub z: Vec<DVector<f64>>,
+    /// The final QP's forces per knot (unscaled; with `end_on_qp_step = false` the plan's λ
+    /// are the last projection's instead, and the two differ by what the consensus left).
+    pub lambda_qp: Vec<DVector<f64>>,
+    /// Whether C3 fell back to an earlier plan.
+    pub fallback: bool,
+    /// max |z − δ| of the last ADMM iteration (scaled λ).
+    pub consensus_residual: f64,
+}
+
+impl SolvedPlan {
+    /// The last solve of `mpc`.
+    pub fn of(mpc: &TrayMpc) -> Self {
+        let c3 = mpc.c3();
+        let p = c3.plan();
+        SolvedPlan {
+            z: p.z.clone(),
+            lambda_qp: p.lambda.clone(),
+            fallback: p.fallback,
+            consensus_residual: c3.stats().consensus_residual,
+        }
+    }
+}
+
+/// A solve's outcome, or the solver's error.
+pub type SolveResult = Result<SolvedPlan, String>;
 
 /// A finished solve.
 #[derive(Debug)]
@@ -55,10 +82,10 @@ impl MpcThread {
                 for job in rx {
                     let start = Instant::now();
                     let result = match mpc.set_target(job.x_des) {
-                        Ok(()) => mpc
-                            .solve(&job.x0)
-                            .map(|p| (p.z.clone(), p.fallback))
-                            .map_err(|e| e.to_string()),
+                        Ok(()) => match mpc.solve(&job.x0) {
+                            Ok(_) => Ok(SolvedPlan::of(&mpc)),
+                            Err(e) => Err(e.to_string()),
+                        },
                         Err(e) => Err(e.to_string()),
                     };
                     let wall = start.elapsed().as_secs_f64();

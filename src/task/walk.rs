@@ -452,7 +452,11 @@ impl Controller for WalkController {
         // The stance leg: left (0) while the left foot's contact is the active one.
         let fsm_state = if self.input.contacts_active[0] { 0 } else { 1 };
         let osc = self.osc.diagnostics();
-        Some(super::controller::TickDiagnostics { fsm_state, osc })
+        Some(super::controller::TickDiagnostics {
+            fsm_state,
+            osc,
+            plan: None,
+        })
     }
 }
 

@@ -102,6 +102,34 @@ impl TrayModel {
         self.ee_points.len() + self.support_points.len() + usize::from(self.wall.is_some())
     }
 
+    /// Contact names in the order of λ: `ee_0`.. (the end-effector points), `support_0`..,
+    /// then `wall` if there is one.
+    pub fn contact_names(&self) -> Vec<String> {
+        let ee = (0..self.ee_points.len()).map(|i| format!("ee_{i}"));
+        let sup = (0..self.support_points.len()).map(|i| format!("support_{i}"));
+        ee.chain(sup)
+            .chain(self.wall.iter().map(|_| "wall".to_owned()))
+            .collect()
+    }
+
+    /// Each contact's normal force (N) in the unscaled force vector `lambda` (m entries): the
+    /// sum of its Anitescu rays (each ray is n + μ t_j, so the rays' normal parts add up), or
+    /// its Stewart–Trinkle λ_n.
+    pub fn normal_forces(&self, lambda: &[f64]) -> Vec<f64> {
+        let nc = self.num_contacts();
+        match self.contact_model {
+            ContactModel::Anitescu => {
+                let rays = 2 * self.friction_directions;
+                lambda
+                    .chunks(rays)
+                    .take(nc)
+                    .map(|r| r.iter().sum())
+                    .collect()
+            }
+            ContactModel::StewartTrinkle => lambda[nc..2 * nc].to_vec(),
+        }
+    }
+
     /// Number of complementarity pairs m.
     pub fn num_lambda(&self) -> usize {
         self.contact_model
