@@ -407,3 +407,47 @@ fn penalize_input_change_false_puts_r_on_the_input_itself() {
     assert!(spread[0] > 1e-3, "input change penalized: {}", spread[0]);
     assert!(spread[1] < 1e-6, "R on u: {}", spread[1]);
 }
+
+/// A task's per-target projection gives the tray MPC a second C3 solver: it has warm starts of
+/// its own (Diss. 5.5.3), so switching to it and back leaves the first solver's next plan as if
+/// it had never been switched away from, and its own plan is that of an MPC with that
+/// projection alone.
+#[test]
+fn a_second_solver_in_the_tray_mpc_keeps_its_own_warm_starts() {
+    let g = gains("tray_c3_sim.toml");
+    let target = retrieval_target();
+    let x0 = retrieval_x0();
+    let mut x1 = x0.clone();
+    x1[0] -= 0.01; // the plate 1 cm closer to the robot, the tray lifted 2 mm
+    x1[9] += 0.002;
+    let miqp = Projection::Miqp { big_m: 1000.0 };
+    let mut plus_only = tray_mpc(&g, Projection::C3Plus, target.clone()).unwrap();
+    let mut miqp_only = tray_mpc(&g, miqp, target.clone()).unwrap();
+    let mut both = tray_mpc(&g, Projection::C3Plus, target.clone()).unwrap();
+    let m = both.model().num_lambda();
+    let costs = tray_costs(&g, miqp, m, target.clone());
+    let i = both.add_solver(costs, tray_options(&g, miqp)).unwrap();
+    assert_eq!((i, both.selected()), (1, 0), "adding does not select");
+    let diff = |a: &ctl::control::c3::C3Plan, b: &ctl::control::c3::C3Plan| {
+        a.z.iter()
+            .zip(&b.z)
+            .map(|(x, y)| (x - y).amax())
+            .fold(0.0, f64::max)
+    };
+    let a0 = plus_only.solve(&x0).unwrap().clone();
+    let b0 = both.solve(&x0).unwrap().clone();
+    assert!(diff(&a0, &b0) < 1e-12, "C3+ first solve");
+    both.select(1).unwrap();
+    let m0 = miqp_only.solve(&x0).unwrap().clone();
+    let b1 = both.solve(&x0).unwrap().clone();
+    assert_eq!(b1.z[0].len(), m0.z[0].len());
+    assert!(diff(&m0, &b1) < 1e-12, "MIQP solve");
+    both.select(0).unwrap();
+    let a1 = plus_only.solve(&x1).unwrap().clone();
+    let b2 = both.solve(&x1).unwrap().clone();
+    assert!(diff(&a1, &b2) < 1e-12, "C3+ warm-started second solve");
+    // The two projections give different plans here, so the checks above can fail.
+    let u = |p: &ctl::control::c3::C3Plan| p.u[0].clone();
+    assert!((u(&a0) - u(&m0)).amax() > 1e-3, "{} vs {}", u(&a0), u(&m0));
+    assert!(both.select(2).is_err());
+}

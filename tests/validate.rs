@@ -269,6 +269,27 @@ fn zero_ground_friction_is_rejected() {
 }
 
 #[test]
+fn tray_projections_are_checked_for_the_task_and_each_target() {
+    check_fixture(
+        "tasks/bad_tray_projection.toml",
+        &[
+            (
+                "tasks/bad_tray_projection.toml",
+                29,
+                14,
+                "unknown projection `admm`",
+            ),
+            (
+                "tasks/bad_tray_projection.toml",
+                32,
+                82,
+                "unknown projection `miqpp`",
+            ),
+        ],
+    );
+}
+
+#[test]
 fn nonpositive_times_are_rejected() {
     check_fixture(
         "tasks/bad_times.toml",

@@ -541,6 +541,10 @@ pub struct TrayTargetConfig {
     /// How long the tray must stay within reach before the next target is given (s, >= 0).
     #[serde(default)]
     pub idle: f64,
+    /// C3's projection while this target is given (default: the task's `projection`). Each
+    /// projection used has a solver of its own, with its own warm starts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub projection: Option<String>,
 }
 
 fn default_tray_object() -> String {
@@ -1215,18 +1219,15 @@ fn check_tray(tray: Option<&TrayControllerConfig>, p: &KeyPath, c: &mut Checker)
             );
         }
         c.non_negative(gp.join("idle"), g.idle);
+        if let Some(p) = &g.projection {
+            check_projection(gp.join("projection"), p, c);
+        }
     }
     c.positive(tp.join("reach_radius"), t.reach_radius);
     if let Some(a) = t.reach_angle_deg {
         c.positive(tp.join("reach_angle_deg"), a);
     }
-    if !["c3plus", "qp", "miqp"].contains(&t.projection.as_str()) {
-        c.value(
-            tp.join("projection"),
-            format!("unknown projection `{}`", t.projection),
-            "\"c3plus\", \"qp\" or \"miqp\"",
-        );
-    }
+    check_projection(tp.join("projection"), &t.projection, c);
     c.positive(tp.join("solve_latency"), t.solve_latency);
     let a = t.solve_time_filter_alpha;
     if !(0.0..1.0).contains(&a) {
@@ -1238,6 +1239,17 @@ fn check_tray(tray: Option<&TrayControllerConfig>, p: &KeyPath, c: &mut Checker)
     }
     c.positive(tp.join("prediction_max_accel"), t.prediction_max_accel);
     c.positive(tp.join("w_force"), t.w_force);
+}
+
+/// A C3 projection name of the tray controller at `path`.
+fn check_projection(path: KeyPath, name: &str, c: &mut Checker) {
+    if !["c3plus", "qp", "miqp"].contains(&name) {
+        c.value(
+            path,
+            format!("unknown projection `{name}`"),
+            "\"c3plus\", \"qp\" or \"miqp\"",
+        );
+    }
 }
 
 fn check_run(run: Option<&RunControllerConfig>, p: &KeyPath, c: &mut Checker) {

@@ -251,6 +251,8 @@ struct Target {
     tray: Vector3<f64>,
     x_des: DVector<f64>,
     idle: f64,
+    /// The MPC's solver for it (its projection; [`TrayMpc::select`]).
+    solver: usize,
 }
 
 /// Per-target record for the summary.
@@ -454,7 +456,15 @@ pub fn build(
     };
     let tray_q = find(q_names, format!("{obj}_qw"))?;
     let tray_v = find(v_names, format!("{obj}_wx"))?;
-    let projection = parse_projection(&tcfg.projection)?;
+    // The projections in use, the task's first: one C3 solver each.
+    let mut projections: Vec<&str> = vec![tcfg.projection.as_str()];
+    for t in &tcfg.targets {
+        if let Some(p) = t.projection.as_deref() {
+            if !projections.contains(&p) {
+                projections.push(p);
+            }
+        }
+    }
     let targets: Vec<Target> = tcfg
         .targets
         .iter()
@@ -463,10 +473,12 @@ pub fn build(
             x.fixed_rows_mut::<3>(0).copy_from_slice(&t.ee);
             x.fixed_rows_mut::<4>(3).copy_from_slice(&t.tray_quaternion);
             x.fixed_rows_mut::<3>(7).copy_from_slice(&t.tray);
+            let name = t.projection.as_deref().unwrap_or(&tcfg.projection);
             Target {
                 tray: Vector3::from(t.tray),
                 x_des: x,
                 idle: t.idle,
+                solver: projections.iter().position(|p| *p == name).unwrap_or(0),
             }
         })
         .collect();
@@ -477,15 +489,21 @@ pub fn build(
     // per `solve_latency` (25 ms) against 75 ms knots is round(1/3) = 0 knots, not the solver's
     // default 1.
     let model = super::c3::tray_model(c3g)?;
-    let costs = super::c3::tray_costs(c3g, projection, model.num_lambda(), first.x_des.clone());
-    let mut options = super::c3::tray_options(c3g, projection);
     let period = if tcfg.measured_latency {
         0.0
     } else {
         tcfg.solve_latency
     };
-    options.warm_start_shift = (period / c3g.dt).round() as usize;
-    let mpc = TrayMpc::new(
+    let nl = model.num_lambda();
+    let solver = |name: &str| -> Result<_, TaskError> {
+        let projection = parse_projection(name)?;
+        let costs = super::c3::tray_costs(c3g, projection, nl, first.x_des.clone());
+        let mut options = super::c3::tray_options(c3g, projection);
+        options.warm_start_shift = (period / c3g.dt).round() as usize;
+        Ok((costs, options))
+    };
+    let (costs, options) = solver(projections[0])?;
+    let mut mpc = TrayMpc::new(
         model,
         c3g.n as usize,
         c3g.dt,
@@ -495,6 +513,13 @@ pub fn build(
         c3g.orientation_gain,
     )
     .map_err(|e| setup(format!("tray C3: {e}")))?;
+    for name in &projections[1..] {
+        let (costs, options) = solver(name)?;
+        mpc.add_solver(costs, options)
+            .map_err(|e| setup(format!("tray C3 ({name}): {e}")))?;
+    }
+    mpc.select(first.solver)
+        .map_err(|e| setup(format!("tray C3: {e}")))?;
     let model = mpc.model();
     let (ee_mass, gravity, n_lambda) = (model.ee_mass, model.gravity, model.num_lambda());
     let (lcs_model, contact_names) = (model.clone(), model.contact_names());
@@ -627,8 +652,8 @@ impl TrayController {
         let mpc = match &mut self.planner {
             Planner::Inline(mpc) => mpc,
             Planner::Thread(th) => {
-                let x_des = self.targets[self.current].x_des.clone();
-                if !th.start(t, x, x_des) {
+                let target = &self.targets[self.current];
+                if !th.start(t, x, target.x_des.clone(), target.solver) {
                     // The thread has ended (its solver panicked): no more plans; the OSC
                     // keeps tracking the last one.
                     self.planner = Planner::Stopped;
@@ -747,8 +772,11 @@ impl TrayController {
                 self.records[self.current] = TargetRecord::given(Some(t));
                 // set_target only fails on a wrong length, which build rules out. The MPC's
                 // thread takes the target with each solve.
+                // Neither call fails: build checked the length and the solver index.
                 if let Planner::Inline(mpc) = &mut self.planner {
-                    let _ = mpc.set_target(self.targets[self.current].x_des.clone());
+                    let target = &self.targets[self.current];
+                    let _ = mpc.set_target(target.x_des.clone());
+                    let _ = mpc.select(target.solver);
                 }
             }
         } else {
@@ -1032,6 +1060,12 @@ impl Controller for TrayController {
             },
             "mpc": {
                 "projection": self.cfg.projection,
+                "target_projections": self
+                    .cfg
+                    .targets
+                    .iter()
+                    .map(|t| t.projection.as_deref().unwrap_or(&self.cfg.projection))
+                    .collect::<Vec<_>>(),
                 "solves": self.solve_wall.len(),
                 "plans_used": self.plans_used,
                 "plan_rate_hz": self.plans_used as f64 / sim_time,

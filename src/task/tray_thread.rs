@@ -15,10 +15,11 @@ use std::sync::mpsc::{channel, Receiver, Sender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
-/// A solve request: the starting LCS state and the desired state.
+/// A solve request: the starting LCS state, the desired state and the solver to use.
 struct Job {
     x0: DVector<f64>,
     x_des: DVector<f64>,
+    solver: usize,
 }
 
 /// What the tray controller keeps of a solve.
@@ -81,7 +82,10 @@ impl MpcThread {
             .spawn(move || {
                 for job in rx {
                     let start = Instant::now();
-                    let result = match mpc.set_target(job.x_des) {
+                    let set = mpc
+                        .set_target(job.x_des)
+                        .and_then(|()| mpc.select(job.solver));
+                    let result = match set {
                         Ok(()) => match mpc.solve(&job.x0) {
                             Ok(_) => Ok(SolvedPlan::of(&mpc)),
                             Err(e) => Err(e.to_string()),
@@ -107,16 +111,17 @@ impl MpcThread {
         self.started.is_some()
     }
 
-    /// Starts a solve at plant time `t` from `x0` toward `x_des`. Returns `false` (and starts
+    /// Starts a solve at plant time `t` from `x0` toward `x_des` with the MPC's solver `solver`
+    /// ([`TrayMpc::select`]). Returns `false` (and starts
     /// nothing) if one is running or the thread has ended.
-    pub fn start(&mut self, t: f64, x0: DVector<f64>, x_des: DVector<f64>) -> bool {
+    pub fn start(&mut self, t: f64, x0: DVector<f64>, x_des: DVector<f64>, solver: usize) -> bool {
         if self.busy() {
             return false;
         }
         let sent = self
             .jobs
             .as_ref()
-            .is_some_and(|j| j.send(Job { x0, x_des }).is_ok());
+            .is_some_and(|j| j.send(Job { x0, x_des, solver }).is_ok());
         if sent {
             self.started = Some(t);
         }

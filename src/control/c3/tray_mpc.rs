@@ -1,6 +1,10 @@
 //! One MPC cycle of the tray tasks (Diss. §5.5, c3.md §6.1): the LCS is re-linearised at the
 //! measured state ([`TrayModel::lcs`]), the target is updated with the quaternion handling of
 //! Diss. 5.7.6 ([`tray_target`]) and C3 solves from the measured state.
+//!
+//! A task may give some of its targets another C3 (e.g. another projection, c3.md §3): the MPC
+//! then keeps one solver per setting, each with its own warm starts (Diss. 5.5.3), and solves
+//! with the one selected.
 
 use super::lcs::Lcs;
 use super::solver::{C3Costs, C3Options, C3Plan, C3};
@@ -8,11 +12,12 @@ use super::tray::{tray_target, TrayModel, NX};
 use super::C3Error;
 use nalgebra::DVector;
 
-/// The tray MPC: model, C3 solver, target.
+/// The tray MPC: model, C3 solvers (one selected), target.
 #[derive(Debug)]
 pub struct TrayMpc {
     model: TrayModel,
-    c3: C3,
+    solvers: Vec<C3>,
+    active: usize,
     horizon: usize,
     dt: f64,
     x_des: DVector<f64>,
@@ -42,12 +47,39 @@ impl TrayMpc {
         let c3 = C3::new(lcs, costs, options)?;
         Ok(Self {
             model,
-            c3,
+            solvers: vec![c3],
+            active: 0,
             horizon,
             dt,
             x_des,
             orientation_gain,
         })
+    }
+
+    /// Adds another C3 solver over the same model and horizon (with its own costs, whose
+    /// targets are replaced as [`Self::solve`] does, and options); returns its index for
+    /// [`Self::select`]. The solver in use does not change.
+    pub fn add_solver(&mut self, costs: C3Costs, options: C3Options) -> Result<usize, C3Error> {
+        let lcs = self.model.lcs(&self.x_des, self.horizon, self.dt)?;
+        self.solvers.push(C3::new(lcs, costs, options)?);
+        Ok(self.solvers.len() - 1)
+    }
+
+    /// Selects the solver `index` (0: the one given to [`Self::new`]) for the next solves.
+    pub fn select(&mut self, index: usize) -> Result<(), C3Error> {
+        if index >= self.solvers.len() {
+            return Err(C3Error::Setting(format!(
+                "solver {index} of {}",
+                self.solvers.len()
+            )));
+        }
+        self.active = index;
+        Ok(())
+    }
+
+    /// Index of the solver in use.
+    pub fn selected(&self) -> usize {
+        self.active
     }
 
     /// Replaces the desired state.
@@ -70,15 +102,16 @@ impl TrayMpc {
     /// One cycle from the measured state x: re-linearise, update the target, solve.
     pub fn solve(&mut self, x: &DVector<f64>) -> Result<&C3Plan, C3Error> {
         let lcs = self.lcs_at(x)?;
-        self.c3.update_lcs(lcs)?;
+        let c3 = &mut self.solvers[self.active];
+        c3.update_lcs(lcs)?;
         let t = tray_target(x, &self.x_des, self.orientation_gain);
-        self.c3.set_target(vec![t; self.horizon + 1])?;
-        self.c3.solve(x)
+        c3.set_target(vec![t; self.horizon + 1])?;
+        c3.solve(x)
     }
 
-    /// The C3 solver (plan, statistics, options).
+    /// The C3 solver in use (plan, statistics, options).
     pub fn c3(&self) -> &C3 {
-        &self.c3
+        &self.solvers[self.active]
     }
 
     /// The model.
