@@ -5,6 +5,7 @@
 
 use ctl::config::{load_gains, C3Gains};
 use ctl::control::c3::tray::{NQ, NX};
+use ctl::control::c3::tray_mpc::TrayMpc;
 use ctl::control::c3::{Projection, QpBackend, C3};
 use ctl::task::c3::{tray_costs, tray_model, tray_mpc, tray_options};
 use nalgebra::DVector;
@@ -276,6 +277,52 @@ fn ctl_inspect_tray_plan_prints_the_open_loop_plan() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("unknown coordinate `ee_q`"));
+    // `--repeat 3`: the third of three solves from x0 with unshifted warm starts and the
+    // input change penalised against the solve before, as the library's MPC gives it.
+    let x0 = "ee_x=0.44,ee_z=0.51,tray_x=0.45,tray_z=0.526";
+    let target = "ee_x=0.45,ee_z=0.59,tray_x=0.45,tray_z=0.605";
+    let args = ["inspect", "tray-plan", "gains/tray_c3_sim.toml", "--x0", x0];
+    let o = ctl()
+        .args(args)
+        .args(["--target", target, "--repeat", "3"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+    assert_eq!(v["repeat"], 3);
+    let g = gains("tray_c3_sim.toml");
+    let mut x = DVector::zeros(NX);
+    x.rows_mut(0, 3).copy_from_slice(&[0.44, 0.0, 0.51]);
+    x[3] = 1.0;
+    x.rows_mut(7, 3).copy_from_slice(&[0.45, 0.0, 0.526]);
+    let mut xd = DVector::zeros(NX);
+    xd.rows_mut(0, 3).copy_from_slice(&[0.45, 0.0, 0.59]);
+    xd[3] = 1.0;
+    xd.rows_mut(7, 3).copy_from_slice(&[0.45, 0.0, 0.605]);
+    let model = tray_model(&g).unwrap();
+    let costs = tray_costs(&g, Projection::C3Plus, model.num_lambda(), xd.clone());
+    let mut opts = tray_options(&g, Projection::C3Plus);
+    opts.warm_start_shift = 0;
+    let (n, dt, k) = (g.n as usize, g.dt, g.orientation_gain);
+    let mut mpc = TrayMpc::new(model, n, dt, costs, opts, xd, k).unwrap();
+    let first = mpc.solve(&x).unwrap().clone();
+    mpc.solve(&x).unwrap();
+    let third = mpc.solve(&x).unwrap().clone();
+    let knots = v["knots"].as_array().unwrap();
+    let mut moved: f64 = 0.0;
+    for (i, kn) in knots.iter().enumerate() {
+        let u: Vec<f64> = serde_json::from_value(kn["u_qp"].clone()).unwrap();
+        for j in 0..3 {
+            assert!(
+                (u[j] - third.u[i][j]).abs() < 1e-9,
+                "knot {i}: {u:?} vs {}",
+                third.u[i]
+            );
+            moved = moved.max((third.u[i][j] - first.u[i][j]).abs());
+        }
+    }
+    // The repeats matter: the third plan is not the first.
+    assert!(moved > 1e-6, "{moved}");
 }
 
 /// The C3+ solve of both tray instances (Table 5.1 start with Table 5.3; the 5.7.6 start with

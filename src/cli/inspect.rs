@@ -62,6 +62,11 @@ pub enum InspectCommand {
         /// same instance (tools/c3_osqp_check.py).
         #[arg(long)]
         problem: bool,
+        /// Solve N times from x0, each warm-started from the one before and its input change
+        /// penalised against it (the plan the closed loop settles on at a standstill); prints
+        /// the last.
+        #[arg(long, default_value_t = 1)]
+        repeat: usize,
     },
 }
 
@@ -123,7 +128,8 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
             target,
             projection,
             problem,
-        } => return super::tray_plan::run(&gains, &x0, &target, &projection, problem),
+            repeat,
+        } => return super::tray_plan::run(&gains, &x0, &target, &projection, problem, repeat),
     };
     let cfg = match config::load_robot(&robot) {
         Ok(c) => c,

@@ -10,12 +10,17 @@
 //! instance itself is printed too (the unscaled LCS at x0, which the MPC repeats over the
 //! horizon, the costs, bounds and ADMM options), so that an independent implementation can
 //! solve it: `tools/c3_osqp_check.py` does, with OSQP as the reference does (c3.md §2.2).
+//! With `--repeat N` the MPC solves N times from x0, each solve warm-started from the one before
+//! (unshifted, as the closed loop's 25 ms between solves against 75 ms knots) and its input
+//! change penalised against it: the plan the closed loop settles on at a state it does not
+//! leave (`repeat` and the last solve are printed).
 
 use super::inspect::parse_vec;
 use crate::config;
 use crate::control::c3::tray::NX;
+use crate::control::c3::tray_mpc::TrayMpc;
 use crate::control::c3::{Lcs, Projection, C3};
-use crate::task::c3::tray_mpc;
+use crate::task::c3::{tray_costs, tray_model, tray_options};
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 use std::path::Path;
@@ -28,6 +33,7 @@ pub(super) fn run(
     target: &str,
     projection: &str,
     problem: bool,
+    repeat: usize,
 ) -> ExitCode {
     let g = match config::load_gains(gains) {
         Ok(g) => g,
@@ -72,13 +78,34 @@ pub(super) fn run(
             return ExitCode::from(2);
         }
     }
-    let mut mpc = match tray_mpc(&c3g, projection, xd) {
+    if repeat == 0 {
+        eprintln!("error: --repeat 0: at least one solve");
+        return ExitCode::from(2);
+    }
+    let built = tray_model(&c3g)
+        .map_err(|e| e.to_string())
+        .and_then(|model| {
+            let costs = tray_costs(&c3g, projection, model.num_lambda(), xd.clone());
+            let mut options = tray_options(&c3g, projection);
+            if repeat > 1 {
+                options.warm_start_shift = 0;
+            }
+            let (n, dt, k) = (c3g.n as usize, c3g.dt, c3g.orientation_gain);
+            TrayMpc::new(model, n, dt, costs, options, xd, k).map_err(|e| e.to_string())
+        });
+    let mut mpc = match built {
         Ok(m) => m,
         Err(e) => {
             eprintln!("error: {e}");
             return ExitCode::from(2);
         }
     };
+    for _ in 1..repeat {
+        if let Err(e) = mpc.solve(&x) {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
     let plan = match mpc.solve(&x) {
         Ok(p) => p.clone(),
         Err(e) => {
@@ -114,6 +141,7 @@ pub(super) fn run(
         "state_names": names,
         "horizon": c3g.n,
         "dt": c3g.dt,
+        "repeat": repeat,
         "contacts": model.num_contacts(),
         "contact_names": model.contact_names(),
         "x_final": plan.x.last().map(|x| x.as_slice().to_vec()),
