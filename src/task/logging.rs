@@ -285,46 +285,14 @@ impl RunLogger {
 
     /// Writes one tick's OSC diagnostics on `/osc` at simulated time `t`.
     pub fn write_osc(&mut self, t: f64, msg: &OscOutput) {
-        if self.error.is_some() {
-            return;
-        }
-        let Some(rec) = self.rec.as_mut() else {
-            return;
-        };
-        let res = (|| -> Result<(), LogError> {
-            if self.osc.is_none() {
-                self.osc = Some(rec.channel::<Json<OscOutput>>(OSC_TOPIC, osc_output_layout()?)?);
-            }
-            if let Some(ch) = &self.osc {
-                rec.write(ch, t, msg)?;
-            }
-            Ok(())
-        })();
-        if let Err(e) = res {
-            self.error = Some(e.to_string());
-        }
+        let sink = (&mut self.rec, &mut self.error);
+        write_json(sink, &mut self.osc, OSC_TOPIC, osc_output_layout, t, msg);
     }
 
     /// Writes a plan on `/c3/plan` at time `t` (when it was taken into use).
     pub fn write_plan(&mut self, t: f64, plan: &PlanRecord) {
-        if self.error.is_some() {
-            return;
-        }
-        let Some(rec) = self.rec.as_mut() else {
-            return;
-        };
-        let res = (|| -> Result<(), LogError> {
-            if self.plan.is_none() {
-                self.plan = Some(rec.channel::<Json<PlanRecord>>(PLAN_TOPIC, plan_layout()?)?);
-            }
-            if let Some(ch) = &self.plan {
-                rec.write(ch, t, plan)?;
-            }
-            Ok(())
-        })();
-        if let Err(e) = res {
-            self.error = Some(e.to_string());
-        }
+        let sink = (&mut self.rec, &mut self.error);
+        write_json(sink, &mut self.plan, PLAN_TOPIC, plan_layout, t, plan);
     }
 
     /// Finishes the file; returns the first error seen, if any.
@@ -335,6 +303,36 @@ impl RunLogger {
             }
         }
         self.error.clone()
+    }
+}
+
+/// Writes `msg` at time `t` on the JSON channel in `channel`, opened on `topic` with `layout`
+/// at the first message. Nothing once logging has stopped; the first error stops it.
+fn write_json<T: serde::Serialize>(
+    (rec, error): (&mut Option<Recorder>, &mut Option<String>),
+    channel: &mut Option<Channel<Json<T>>>,
+    topic: &str,
+    layout: fn() -> Result<JsonLayout, LogError>,
+    t: f64,
+    msg: &T,
+) {
+    if error.is_some() {
+        return;
+    }
+    let Some(rec) = rec.as_mut() else {
+        return;
+    };
+    let res = (|| -> Result<(), LogError> {
+        if channel.is_none() {
+            *channel = Some(rec.channel::<Json<T>>(topic, layout()?)?);
+        }
+        if let Some(ch) = channel.as_ref() {
+            rec.write(ch, t, msg)?;
+        }
+        Ok(())
+    })();
+    if let Err(e) = res {
+        *error = Some(e.to_string());
     }
 }
 
