@@ -483,24 +483,62 @@ fn the_re_tuned_rotation_turns_the_tray_back_in_both_directions() {
 #[test]
 fn the_threaded_mpc_gives_the_inline_plan_on_the_inline_timing() {
     let task = load_task(task_path(), &[]).expect("task loads");
-    let m = build_sim_model(&task).expect("model");
-    let (q0, v0) = initial_state(&task, &m).expect("initial state");
-    let world = build_world(&task, m).expect("world");
+    let (inline, threaded, taken_at) = first_plans(&task);
+    assert!(taken_at >= 0.025 - 1e-9, "taken at {taken_at}");
+    let r = threaded.report().unwrap();
+    let over = r["mpc"]["solves_over_latency"].as_u64().unwrap();
+    let (t_in, x_in, _) = inline.active_plan().unwrap();
+    let (t_th, _, _) = threaded.active_plan().unwrap();
+    println!("threaded plan taken at {taken_at} s, first knot at {t_th} s (inline {t_in} s), {over} solves over the latency");
+    if over == 0 {
+        assert!((t_th - t_in).abs() < 1e-12, "{t_th} vs {t_in}");
+    } else {
+        assert!(t_th > t_in, "{t_th} vs {t_in}");
+    }
+    // A first target with its own projection: the thread solves with that target's solver, as
+    // inline (and not with the task's C3+, whose plan differs).
+    let ov = [(
+        "controller.osc.tray.targets.0.projection".to_owned(),
+        "\"miqp\"".to_owned(),
+    )];
+    let task = load_task(task_path(), &ov).expect("task loads");
+    let (inline_miqp, _, _) = first_plans(&task);
+    let (_, x_miqp, _) = inline_miqp.active_plan().unwrap();
+    let d = x_in
+        .iter()
+        .zip(x_miqp)
+        .map(|(a, b)| (a - b).amax())
+        .fold(0.0, f64::max);
+    assert!(d > 1e-4, "the MIQP plan is the C3+ one ({d})");
+}
+
+/// `task`'s tray controller inline and in its own thread, ticked on the same state (only the
+/// clock moves, 1 ms per tick and about 1 ms of wall time) until each has taken its first plan;
+/// both, and the time the threaded one took it. Checks that both took the same plan after one
+/// solve each.
+fn first_plans(
+    task: &ctl::config::LoadedTask,
+) -> (tray::TrayController, tray::TrayController, f64) {
+    let m = build_sim_model(task).expect("model");
+    let (q0, v0) = initial_state(task, &m).expect("initial state");
+    let world = build_world(task, m).expect("world");
     let acts: Vec<String> = world.actuators.iter().map(|a| a.name.clone()).collect();
     let (qn, vn) = (world.model.q_names.clone(), world.model.v_names.clone());
-    let mut inline = tray::build(&task, &qn, &vn, &acts).expect("controller");
-    let mut threaded = tray::build(&task, &qn, &vn, &acts).expect("controller");
+    let mut inline = tray::build(task, &qn, &vn, &acts).expect("controller");
+    let mut threaded = tray::build(task, &qn, &vn, &acts).expect("controller");
     threaded.use_wall_clock();
     assert!(threaded.threaded() && !inline.threaded());
     let sim = Simulator::new(world, q0, v0).expect("sim");
     let mut obs = sim.observe();
-    // The same state at every tick; only the clock moves, 1 ms per tick (and about 1 ms of
-    // wall time).
     let mut taken_at = None;
     let start = std::time::Instant::now();
     for k in 0..5000 {
         obs.t = k as f64 * 1e-3;
-        inline.tick(&obs);
+        // The inline controller stops at its first plan (a slow threaded solve, e.g. MIQP's,
+        // takes its first plan later).
+        if inline.plans_used() == 0 {
+            inline.tick(&obs);
+        }
         threaded.tick(&obs);
         if threaded.plans_used() > 0 {
             taken_at = Some(obs.t);
@@ -514,13 +552,11 @@ fn the_threaded_mpc_gives_the_inline_plan_on_the_inline_timing() {
         );
     }
     let taken_at = taken_at.expect("a threaded plan");
-    assert!(taken_at >= 0.025 - 1e-9, "taken at {taken_at}");
     assert_eq!(inline.plans_used(), 1);
     let r = threaded.report().unwrap();
     assert_eq!(r["mpc"]["solves"], 1, "a second solve started early");
-    let over = r["mpc"]["solves_over_latency"].as_u64().unwrap();
-    let (t_in, x_in, u_in) = inline.active_plan().unwrap();
-    let (t_th, x_th, u_th) = threaded.active_plan().unwrap();
+    let (_, x_in, u_in) = inline.active_plan().unwrap();
+    let (_, x_th, u_th) = threaded.active_plan().unwrap();
     assert_eq!(x_in.len(), x_th.len());
     for (a, b) in x_in.iter().zip(x_th) {
         assert!(
@@ -536,12 +572,7 @@ fn the_threaded_mpc_gives_the_inline_plan_on_the_inline_timing() {
             (a - b).amax()
         );
     }
-    println!("threaded plan taken at {taken_at} s, first knot at {t_th} s (inline {t_in} s), {over} solves over the latency");
-    if over == 0 {
-        assert!((t_th - t_in).abs() < 1e-12, "{t_th} vs {t_in}");
-    } else {
-        assert!(t_th > t_in, "{t_th} vs {t_in}");
-    }
+    (inline, threaded, taken_at)
 }
 
 /// `[sim.object_tracking]` reaches the controller: the tray (Table 5.3's plans leave it on its
