@@ -5,9 +5,8 @@
 
 use ctl::config::{load_gains, C3Gains};
 use ctl::control::c3::tray::{NQ, NX};
-use ctl::control::c3::tray_mpc::TrayMpc;
 use ctl::control::c3::{Projection, QpBackend, C3};
-use ctl::task::c3::{tray_costs, tray_model, tray_mpc, tray_options};
+use ctl::task::c3::{tray_costs, tray_model, tray_mpc, tray_mpc_shifted, tray_options};
 use nalgebra::DVector;
 
 fn gains(name: &str) -> C3Gains {
@@ -299,12 +298,7 @@ fn ctl_inspect_tray_plan_prints_the_open_loop_plan() {
     xd.rows_mut(0, 3).copy_from_slice(&[0.45, 0.0, 0.59]);
     xd[3] = 1.0;
     xd.rows_mut(7, 3).copy_from_slice(&[0.45, 0.0, 0.605]);
-    let model = tray_model(&g).unwrap();
-    let costs = tray_costs(&g, Projection::C3Plus, model.num_lambda(), xd.clone());
-    let mut opts = tray_options(&g, Projection::C3Plus);
-    opts.warm_start_shift = 0;
-    let (n, dt, k) = (g.n as usize, g.dt, g.orientation_gain);
-    let mut mpc = TrayMpc::new(model, n, dt, costs, opts, xd, k).unwrap();
+    let mut mpc = tray_mpc_shifted(&g, Projection::C3Plus, xd, Some(0)).unwrap();
     let first = mpc.solve(&x).unwrap().clone();
     mpc.solve(&x).unwrap();
     let third = mpc.solve(&x).unwrap().clone();

@@ -18,9 +18,8 @@
 use super::inspect::parse_vec;
 use crate::config;
 use crate::control::c3::tray::NX;
-use crate::control::c3::tray_mpc::TrayMpc;
 use crate::control::c3::{Lcs, Projection, C3};
-use crate::task::c3::{tray_costs, tray_model, tray_options};
+use crate::task::c3::tray_mpc_shifted;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 use std::path::Path;
@@ -82,18 +81,8 @@ pub(super) fn run(
         eprintln!("error: --repeat 0: at least one solve");
         return ExitCode::from(2);
     }
-    let built = tray_model(&c3g)
-        .map_err(|e| e.to_string())
-        .and_then(|model| {
-            let costs = tray_costs(&c3g, projection, model.num_lambda(), xd.clone());
-            let mut options = tray_options(&c3g, projection);
-            if repeat > 1 {
-                options.warm_start_shift = 0;
-            }
-            let (n, dt, k) = (c3g.n as usize, c3g.dt, c3g.orientation_gain);
-            TrayMpc::new(model, n, dt, costs, options, xd, k).map_err(|e| e.to_string())
-        });
-    let mut mpc = match built {
+    let shift = (repeat > 1).then_some(0);
+    let mut mpc = match tray_mpc_shifted(&c3g, projection, xd, shift) {
         Ok(m) => m,
         Err(e) => {
             eprintln!("error: {e}");

@@ -515,16 +515,44 @@ pub fn tray_mpc(
     projection: Projection,
     x_des: DVector<f64>,
 ) -> Result<TrayMpc, TaskError> {
+    tray_mpc_shifted(g, projection, x_des, None)
+}
+
+/// [`tray_mpc`] with the warm starts shifted by `warm_start_shift` knots between solves
+/// (`None`: the reference default).
+pub fn tray_mpc_shifted(
+    g: &C3Gains,
+    projection: Projection,
+    x_des: DVector<f64>,
+    warm_start_shift: Option<usize>,
+) -> Result<TrayMpc, TaskError> {
     let model = tray_model(g)?;
-    let costs = tray_costs(g, projection, model.num_lambda(), x_des.clone());
+    let (costs, options) = tray_solver(g, projection, &model, &x_des, warm_start_shift);
     TrayMpc::new(
         model,
         g.n as usize,
         g.dt,
         costs,
-        tray_options(g, projection),
+        options,
         x_des,
         g.orientation_gain,
     )
     .map_err(|e| TaskError::Setup(format!("tray C3: {e}")))
+}
+
+/// The costs ([`tray_costs`]) and options ([`tray_options`]) of one tray C3 solver for `model`,
+/// with the warm starts shifted by `warm_start_shift` knots (`None`: the reference default).
+pub fn tray_solver(
+    g: &C3Gains,
+    projection: Projection,
+    model: &TrayModel,
+    x_des: &DVector<f64>,
+    warm_start_shift: Option<usize>,
+) -> (C3Costs, C3Options) {
+    let costs = tray_costs(g, projection, model.num_lambda(), x_des.clone());
+    let mut options = tray_options(g, projection);
+    if let Some(shift) = warm_start_shift {
+        options.warm_start_shift = shift;
+    }
+    (costs, options)
 }

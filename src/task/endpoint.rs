@@ -921,13 +921,8 @@ pub fn run_endpoint(
                     r.rec.write(&r.osc, t, &osc_msg)?;
                 }
                 if let Some(p) = diag.as_ref().and_then(|d| d.plan) {
-                    if r.plan.is_none() {
-                        let layout = super::logging::plan_layout()?;
-                        r.plan = Some(r.rec.channel(super::logging::PLAN_TOPIC, layout)?);
-                    }
-                    if let Some(ch) = &r.plan {
-                        r.rec.write(ch, t, p)?;
-                    }
+                    use super::logging::{plan_layout, write_lazily, PLAN_TOPIC};
+                    write_lazily(&mut r.rec, &mut r.plan, PLAN_TOPIC, plan_layout, t, p)?;
                 }
                 let n = s.faults.len();
                 for f in &s.faults[n - events.len()..] {

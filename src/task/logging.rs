@@ -322,18 +322,28 @@ fn write_json<T: serde::Serialize>(
     let Some(rec) = rec.as_mut() else {
         return;
     };
-    let res = (|| -> Result<(), LogError> {
-        if channel.is_none() {
-            *channel = Some(rec.channel::<Json<T>>(topic, layout()?)?);
-        }
-        if let Some(ch) = channel.as_ref() {
-            rec.write(ch, t, msg)?;
-        }
-        Ok(())
-    })();
-    if let Err(e) = res {
+    if let Err(e) = write_lazily(rec, channel, topic, layout, t, msg) {
         *error = Some(e.to_string());
     }
+}
+
+/// Writes `msg` at time `t` on the JSON channel in `channel`, registering it on `topic` with
+/// `layout` first if it is not open yet (a channel that only some controllers have, such as
+/// `/osc` or `/c3/plan`).
+pub(crate) fn write_lazily<T: serde::Serialize>(
+    rec: &mut Recorder,
+    channel: &mut Option<Channel<Json<T>>>,
+    topic: &str,
+    layout: fn() -> Result<JsonLayout, LogError>,
+    t: f64,
+    msg: &T,
+) -> Result<(), LogError> {
+    let ch = match channel {
+        Some(ch) => ch,
+        None => channel.insert(rec.channel::<Json<T>>(topic, layout()?)?),
+    };
+    rec.write(ch, t, msg)?;
+    Ok(())
 }
 
 use crate::plant::Plant;

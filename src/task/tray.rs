@@ -304,9 +304,6 @@ pub struct TrayController {
     cfg: TrayControllerConfig,
     horizon: usize,
     plan_dt: f64,
-    n_lambda: usize,
-    ee_mass: f64,
-    gravity: f64,
     targets: Vec<Target>,
     current: usize,
     within_since: Option<f64>,
@@ -348,7 +345,8 @@ pub struct TrayController {
     ee_override: Option<Override>,
     /// The LCS state the last solve started from (after eq. 5.12).
     last_x0: Option<DVector<f64>>,
-    /// The MPC's model (for the logged plans' contact forces) and its contact names.
+    /// The MPC's model (the plate's weight, the plans' λ layout and contact forces) and its
+    /// contact names.
     lcs_model: TrayModel,
     contact_names: Vec<String>,
     /// True in the tick in which the active plan was taken into use.
@@ -494,15 +492,18 @@ pub fn build(
     } else {
         tcfg.solve_latency
     };
-    let nl = model.num_lambda();
-    let solver = |name: &str| -> Result<_, TaskError> {
+    let shift = Some((period / c3g.dt).round() as usize);
+    let solver = |name: &str, model: &TrayModel| -> Result<_, TaskError> {
         let projection = parse_projection(name)?;
-        let costs = super::c3::tray_costs(c3g, projection, nl, first.x_des.clone());
-        let mut options = super::c3::tray_options(c3g, projection);
-        options.warm_start_shift = (period / c3g.dt).round() as usize;
-        Ok((costs, options))
+        Ok(super::c3::tray_solver(
+            c3g,
+            projection,
+            model,
+            &first.x_des,
+            shift,
+        ))
     };
-    let (costs, options) = solver(projections[0])?;
+    let (costs, options) = solver(projections[0], &model)?;
     let mut mpc = TrayMpc::new(
         model,
         c3g.n as usize,
@@ -514,15 +515,13 @@ pub fn build(
     )
     .map_err(|e| setup(format!("tray C3: {e}")))?;
     for name in &projections[1..] {
-        let (costs, options) = solver(name)?;
+        let (costs, options) = solver(name, mpc.model())?;
         mpc.add_solver(costs, options)
             .map_err(|e| setup(format!("tray C3 ({name}): {e}")))?;
     }
     mpc.select(first.solver)
         .map_err(|e| setup(format!("tray C3: {e}")))?;
-    let model = mpc.model();
-    let (ee_mass, gravity, n_lambda) = (model.ee_mass, model.gravity, model.num_lambda());
-    let (lcs_model, contact_names) = (model.clone(), model.contact_names());
+    let (lcs_model, contact_names) = (mpc.model().clone(), mpc.model().contact_names());
     let (nq, nv, nobj) = (m.nq, m.nv, objectives.len());
     let input = TickInput {
         references: vec![None; nobj],
@@ -551,9 +550,6 @@ pub fn build(
         tray_v,
         horizon: c3g.n as usize,
         plan_dt: c3g.dt,
-        n_lambda,
-        ee_mass,
-        gravity,
         planner: Planner::Inline(Box::new(mpc)),
         solves_over_latency: 0,
         cfg: tcfg,
@@ -719,7 +715,7 @@ impl TrayController {
                     self.mpc_fallbacks += 1;
                 }
                 let z = &solved.z;
-                let nl = self.n_lambda;
+                let nl = self.lcs_model.num_lambda();
                 let knots = self.horizon.min(z.len());
                 let plan = TimedPlan {
                     t0: t + self.tau_bar,
@@ -770,9 +766,8 @@ impl TrayController {
                 self.current += 1;
                 self.within_since = None;
                 self.records[self.current] = TargetRecord::given(Some(t));
-                // set_target only fails on a wrong length, which build rules out. The MPC's
-                // thread takes the target with each solve.
-                // Neither call fails: build checked the length and the solver index.
+                // Neither call fails: build checked the target's length and solver index.
+                // The MPC's thread takes both with each solve.
                 if let Planner::Inline(mpc) = &mut self.planner {
                     let target = &self.targets[self.current];
                     let _ = mpc.set_target(target.x_des.clone());
@@ -848,7 +843,7 @@ impl TrayController {
             self.start_solve(t, x.clone());
         }
         // References from the plan (or the fixed trajectory of `track`).
-        let weight = Vector3::new(0.0, 0.0, self.ee_mass * self.gravity);
+        let weight = Vector3::new(0.0, 0.0, self.lcs_model.ee_mass * self.lcs_model.gravity);
         let (y_ee, ydot_ee, u_lcs) = match (&self.ee_override, &self.active) {
             (Some(f), _) => {
                 let (y, yd, lam) = (f.0)(t);
