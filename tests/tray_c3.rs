@@ -492,3 +492,59 @@ fn a_second_solver_in_the_tray_mpc_keeps_its_own_warm_starts() {
     assert!((u(&a0) - u(&m0)).amax() > 1e-3, "{} vs {}", u(&a0), u(&m0));
     assert!(both.select(2).is_err());
 }
+
+/// `[c3.model] contact_cutoff` of gains/tray_c3_sim.toml (5 cm): the MIQP plan for a tray
+/// lifted 11 cm above its supports, resting off-centre on the plate (where the closed loop's
+/// MIQP lift stalled, docs/studies/tray/README.md, "Ninth round"), puts force on the far
+/// supports without the cutoff, made complementary by moving the projection's copy of the
+/// tray. With the cutoff the supports carry nothing at any knot, and the plate carries more
+/// of the tray's weight at the first knot. A cutoff that also dropped the near plate contacts,
+/// or none at all, fails this.
+#[test]
+fn the_contact_cutoff_removes_the_phantom_support_forces_of_a_lifted_tray() {
+    let state = |ee: [f64; 3], tray: [f64; 3]| {
+        let mut x = DVector::zeros(NX);
+        x.rows_mut(0, 3).copy_from_slice(&ee);
+        x[3] = 1.0;
+        x.rows_mut(7, 3).copy_from_slice(&tray);
+        x
+    };
+    let x0 = state([0.454, 0.0, 0.574], [0.519, 0.0, 0.5895]);
+    let target = state([0.45, 0.0, 0.59], [0.45, 0.0, 0.605]);
+    let miqp = Projection::Miqp { big_m: 1000.0 };
+    // (support force at any knot, plate force at knot 0), N.
+    let forces = |g: &C3Gains| {
+        let mut mpc = tray_mpc_shifted(g, miqp, target.clone(), Some(0)).unwrap();
+        let plan = mpc.solve(&x0).unwrap().clone();
+        let model = mpc.model();
+        let names = model.contact_names();
+        let mut support: f64 = 0.0;
+        let mut plate0 = 0.0;
+        for (i, lambda) in plan.lambda.iter().enumerate() {
+            let n = model.normal_forces(lambda.as_slice());
+            for (name, f) in names.iter().zip(&n) {
+                if name.starts_with("support") {
+                    support = support.max(*f);
+                } else if i == 0 {
+                    plate0 += f;
+                }
+            }
+        }
+        (support, plate0)
+    };
+    let g = gains("tray_c3_sim.toml");
+    assert_eq!(g.model.as_ref().unwrap().contact_cutoff, Some(0.05));
+    let (support, plate) = forces(&g);
+    assert_eq!(support, 0.0, "with the cutoff");
+    let mut without = g.clone();
+    without.model.as_mut().unwrap().contact_cutoff = None;
+    let (support_without, plate_without) = forces(&without);
+    assert!(
+        support_without > 0.5,
+        "{support_without} N without the cutoff"
+    );
+    assert!(
+        plate > plate_without + 2.0 && plate > 0.8 * 9.81,
+        "plate {plate} N with the cutoff, {plate_without} N without"
+    );
+}

@@ -322,9 +322,9 @@ fn retrieve_progress(g_lambda: f64, duration: f64) -> (f64, f64) {
     assert_eq!(c["mpc"]["errors"], 0);
     assert_eq!(c["mpc"]["fallback_plans"], 0);
     let t = &c["tray"];
-    // Target 1 is not reached in this time, so targets 2 and 3 were never given.
+    // Target 1 is not reached in this time, so the later targets were never given.
     assert_eq!(t["targets_reached"], 0);
-    for later in 1..3 {
+    for later in 1..4 {
         assert!(
             t["targets"][later]["given_at"].is_null(),
             "{}",
@@ -407,9 +407,9 @@ fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() 
 /// The tasks' own, re-tuned gains (gains/tray_c3_sim.toml; docs/studies/tray/README.md): from
 /// the Table 5.1 start the plate slides the tray off its supports and reaches target 1 (within
 /// 5 cm of [0.45, 0, 0.49]), which Table 5.3 itself never does in this simulator (closest 0.25
-/// m, the start). Measured at the unperturbed start: reached at 8.6 s (the tray is dropped
-/// later, at 14.9 s); over 50 perturbed trials of the sweeps 31 reach it and 23 hold it
-/// (sweeps/tray_retrieve_*.toml, docs/studies/tray/README.md). The closed loop is sensitive to
+/// m, the start). Measured at the unperturbed start: reached at 8.6 s (and the later targets at
+/// 14.3, 17.6 and 23.6 s); over 60 perturbed seed-loop trials 40 reach it (docs/studies/tray/
+/// README.md, "Ninth round"). The closed loop is sensitive to
 /// small changes (the gait of strokes differs), so a legitimate change of the plans can move
 /// this time: re-measure with the sweep then.
 #[test]
@@ -424,16 +424,17 @@ fn the_re_tuned_retrieval_reaches_the_first_target() {
     assert!(at.is_some_and(|a| a < 12.0), "{}", t["targets"]);
 }
 
-/// The whole Table 5.1 sequence, end to end, on one perturbed start (seed 28: tray shifted by
-/// up to 1 cm and 0.05 rad, as in the sweeps): retrieve, hold 0.5 s, lift, hold 3 s, place
-/// back on the supports, without dropping the tray. Measured: all three targets, the place
-/// within 9 mm. 13 of 90 perturbed trials complete (docs/studies/tray/README.md, "Third
-/// round"), so this seed is one of the successes, not a typical run; like the test above it
-/// moves with any change of the plans and must then be re-picked from a seed loop.
+/// The whole sequence of `tasks/tray_retrieve.toml`, end to end, on one perturbed start (seed
+/// 22: tray shifted by up to 1 cm and 0.05 rad, as in the sweeps): retrieve (C3+), hold 0.5
+/// s, lift (MIQP), hold 3 s, carry over the supports (MIQP), place back on them (C3+), without
+/// dropping the tray. Measured: all four targets, each within 1.6 cm, the place within 1.3 cm.
+/// 22 of 60 perturbed trials complete (docs/studies/tray/README.md, "Ninth round"), so this
+/// seed is one of the successes, not a typical run; like the test above it moves with any
+/// change of the plans and must then be re-picked from a seed loop.
 #[test]
 fn a_perturbed_retrieval_completes_the_table_5_1_sequence() {
     let ov = vec![
-        ("sim.seed".to_owned(), "28".to_owned()),
+        ("sim.seed".to_owned(), "22".to_owned()),
         (
             "initial.noise".to_owned(),
             "{ object_xy = 0.01, object_yaw = 0.05 }".to_owned(),
@@ -443,11 +444,17 @@ fn a_perturbed_retrieval_completes_the_table_5_1_sequence() {
     let s = run_completed(&task, 25.0);
     let c = s.controller.as_ref().expect("controller report");
     assert_eq!(c["mpc"]["errors"], 0);
+    // The lift and the carry ran on the MIQP solver.
+    let projections = &c["mpc"]["target_projections"];
+    assert_eq!(
+        projections,
+        &serde_json::json!(["c3plus", "miqp", "miqp", "c3plus"])
+    );
     let t = &c["tray"];
     assert!(t["dropped_at"].is_null(), "{t}");
-    assert_eq!(t["targets_reached"], 3, "{t}");
+    assert_eq!(t["targets_reached"], 4, "{t}");
     assert_eq!(t["success"], true, "{t}");
-    let place = t["targets"][2]["min_distance"].as_f64().unwrap();
+    let place = t["targets"][3]["min_distance"].as_f64().unwrap();
     assert!(place < 0.05, "{t}");
 }
 

@@ -375,7 +375,34 @@ pub(crate) fn tray_lines(c: &serde_json::Value) -> Vec<String> {
         num(m, "plan_rate_hz"),
         m.get("solve_wall_ms").and_then(|w| num(w, "p50")),
     ) {
-        let proj = m.get("projection").and_then(Value::as_str).unwrap_or("?");
+        let mut proj = m
+            .get("projection")
+            .and_then(Value::as_str)
+            .unwrap_or("?")
+            .to_string();
+        // Targets with a projection of their own: "c3plus; miqp for targets 2, 3".
+        let own: Vec<(usize, &str)> = m
+            .get("target_projections")
+            .and_then(Value::as_array)
+            .map(|a| {
+                a.iter()
+                    .enumerate()
+                    .filter_map(|(i, p)| p.as_str().map(|p| (i + 1, p)))
+                    .filter(|(_, p)| *p != proj)
+                    .collect()
+            })
+            .unwrap_or_default();
+        let mut others: Vec<&str> = own.iter().map(|(_, p)| *p).collect();
+        others.dedup();
+        for p in &others {
+            let ids: Vec<String> = own
+                .iter()
+                .filter(|(_, q)| q == p)
+                .map(|(i, _)| i.to_string())
+                .collect();
+            let s = if ids.len() > 1 { "s" } else { "" };
+            proj += &format!("; {p} for target{s} {}", ids.join(", "));
+        }
         let latency = m
             .get("latency_model")
             .and_then(Value::as_str)
@@ -388,6 +415,18 @@ pub(crate) fn tray_lines(c: &serde_json::Value) -> Vec<String> {
         let mut line = format!(
             "  C3 ({proj}): {rate:.0} plans/s on the {clock} clock (latency {latency}), solve wall time p50 {p50:.2} ms"
         );
+        // With more than one projection, each one's median.
+        if let Some(by) = m
+            .get("solve_wall_ms_by_projection")
+            .and_then(Value::as_object)
+            .filter(|b| b.len() > 1)
+        {
+            let parts: Vec<String> = by
+                .iter()
+                .filter_map(|(p, w)| num(w, "p50").map(|v| format!("{p} {v:.2} ms")))
+                .collect();
+            line += &format!(" ({})", parts.join(", "));
+        }
         if let Some(n) = num(m, "solves_over_latency").filter(|n| *n > 0.0) {
             line += &format!(", {n:.0} solves longer than the fixed latency");
         }
@@ -482,6 +521,20 @@ mod tests {
             .last()
             .unwrap()
             .starts_with("  C3 (c3plus): 40 plans/s"));
+    }
+
+    #[test]
+    fn targets_with_their_own_projection_are_named_with_each_solve_time() {
+        let mut s = summary(None);
+        s["mpc"]["target_projections"] = json!(["c3plus", "miqp", "miqp", "c3plus"]);
+        s["mpc"]["solve_wall_ms_by_projection"] =
+            json!({ "c3plus": { "p50": 0.8 }, "miqp": { "p50": 9.25 } });
+        let lines = tray_lines(&s);
+        assert_eq!(
+            lines.last().unwrap(),
+            "  C3 (c3plus; miqp for targets 2, 3): 40 plans/s on the simulated clock \
+             (latency fixed 0.025 s), solve wall time p50 1.20 ms (c3plus 0.80 ms, miqp 9.25 ms)"
+        );
     }
 
     #[test]

@@ -285,6 +285,11 @@ pub struct TrayLcsModel {
     /// Gravity, m/s² (> 0).
     #[serde(default = "gravity")]
     pub gravity: f64,
+    /// Contacts farther apart than this signed distance (m, positive) at the state a plan
+    /// starts from carry no force in that plan (default: every contact can carry force at any
+    /// distance, as in the reference code).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_cutoff: Option<f64>,
 }
 
 fn yes() -> bool {
@@ -746,6 +751,9 @@ fn check_c3(g: &C3Gains, c: &mut Checker) {
             c.positive(mp.join(key), v);
         }
         c.non_negative(mp.join("point_radius"), m.point_radius);
+        if let Some(d) = m.contact_cutoff {
+            c.positive(mp.join("contact_cutoff"), d);
+        }
         if let Some(i) = &m.tray_inertia {
             for (k, &v) in i.iter().enumerate() {
                 c.positive(mp.join("tray_inertia").join(k), v);

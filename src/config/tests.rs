@@ -390,4 +390,17 @@ fn tray_model_section_is_checked() {
     assert!(msgs.contains("tray_supports"), "{msgs}");
     assert!(msgs.contains("ee_mass"), "{msgs}");
     assert!(msgs.contains("tray_bad.toml"), "{msgs}");
+    // The contact cutoff: Table 5.3 has none, the re-tuned file 5 cm; it must be positive.
+    assert_eq!(m.contact_cutoff, None);
+    let sim = load_gains(repo("gains/tray_c3_sim.toml")).expect("valid");
+    let cutoff = sim.c3.and_then(|c| c.model).and_then(|m| m.contact_cutoff);
+    assert_eq!(cutoff, Some(0.05));
+    let bad = text.replace("[c3.model]\n", "[c3.model]\ncontact_cutoff = 0\n");
+    assert_ne!(bad, text);
+    std::fs::write(&path, bad).expect("write");
+    let msgs = messages(&load_gains(&path).expect_err("zero cutoff")).join("\n");
+    assert!(
+        msgs.contains("c3.model.contact_cutoff = 0 is not positive"),
+        "{msgs}"
+    );
 }

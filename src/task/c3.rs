@@ -433,6 +433,7 @@ pub fn tray_model(g: &C3Gains) -> Result<TrayModel, TaskError> {
             ContactModelName::StewartTrinkle => ContactModel::StewartTrinkle,
         },
         gravity: m.gravity,
+        contact_cutoff: m.contact_cutoff,
     };
     model
         .check()

@@ -317,6 +317,12 @@ pub struct TrayController {
     tau_bar: f64,
     // Statistics.
     solve_wall: Vec<f64>,
+    /// The solver (index into `projections`) of each solve in `solve_wall`.
+    solve_solver: Vec<usize>,
+    /// The solver of the solve in flight.
+    solving_with: usize,
+    /// The projection name of each of the MPC's solvers.
+    projections: Vec<String>,
     plans_used: u64,
     mpc_errors: u64,
     mpc_fallbacks: u64,
@@ -521,6 +527,7 @@ pub fn build(
     }
     mpc.select(first.solver)
         .map_err(|e| setup(format!("tray C3: {e}")))?;
+    let projection_names: Vec<String> = projections.iter().map(|p| p.to_string()).collect();
     let (lcs_model, contact_names) = (mpc.model().clone(), mpc.model().contact_names());
     let (nq, nv, nobj) = (m.nq, m.nv, objectives.len());
     let input = TickInput {
@@ -564,6 +571,9 @@ pub fn build(
         next_solve_at: 0.0,
         tau_bar: 0.0,
         solve_wall: Vec::new(),
+        solve_solver: Vec::new(),
+        solving_with: 0,
+        projections: projection_names,
         plans_used: 0,
         mpc_errors: 0,
         mpc_fallbacks: 0,
@@ -645,6 +655,7 @@ impl TrayController {
     fn start_solve(&mut self, t: f64, mut x: DVector<f64>) {
         self.predict(t, &mut x);
         self.last_x0 = Some(x.clone());
+        self.solving_with = self.targets[self.current].solver;
         let mpc = match &mut self.planner {
             Planner::Inline(mpc) => mpc,
             Planner::Thread(th) => {
@@ -702,6 +713,7 @@ impl TrayController {
     /// time and the plan, time-parameterised from `t + τ̄` (5.5.4).
     fn finish_solve(&mut self, t: f64, wall: f64, latency: f64, result: SolveResult) {
         self.solve_wall.push(wall);
+        self.solve_solver.push(self.solving_with);
         let alpha = self.cfg.solve_time_filter_alpha;
         self.tau_bar = if self.tau_bar <= 0.0 {
             latency
@@ -1031,12 +1043,25 @@ impl Controller for TrayController {
         let reached = self.targets_reached();
         let n = self.ticks.max(1) as f64;
         let sim_time = self.last_t.max(1e-9);
-        let mut wall: Vec<f64> = self.solve_wall.clone();
-        wall.sort_by(f64::total_cmp);
-        let pick = |p: f64| {
-            wall.get(((wall.len() as f64 - 1.0) * p).round() as usize)
-                .map_or(0.0, |x| x * 1e3)
+        // {p50, p99, max} (ms) of the solves `which` selects.
+        let quantiles = |which: &dyn Fn(usize) -> bool| {
+            let mut wall: Vec<f64> = (0..self.solve_wall.len())
+                .filter(|&i| which(i))
+                .map(|i| self.solve_wall[i])
+                .collect();
+            wall.sort_by(f64::total_cmp);
+            let pick = |p: f64| {
+                wall.get(((wall.len() as f64 - 1.0) * p).round() as usize)
+                    .map_or(0.0, |x| x * 1e3)
+            };
+            serde_json::json!({ "solves": wall.len(), "p50": pick(0.5), "p99": pick(0.99), "max": pick(1.0) })
         };
+        let by_projection: serde_json::Map<String, serde_json::Value> = self
+            .projections
+            .iter()
+            .enumerate()
+            .map(|(k, name)| (name.clone(), quantiles(&|i| self.solve_solver[i] == k)))
+            .collect();
         Some(serde_json::json!({
             "tray": {
                 "success": reached == self.targets.len(),
@@ -1071,7 +1096,8 @@ impl Controller for TrayController {
                     (false, true) => format!("at least {} s, C3 thread", self.cfg.solve_latency),
                 },
                 "filtered_solve_time": self.tau_bar,
-                "solve_wall_ms": { "p50": pick(0.5), "p99": pick(0.99), "max": pick(1.0) },
+                "solve_wall_ms": quantiles(&|_| true),
+                "solve_wall_ms_by_projection": by_projection,
                 "errors": self.mpc_errors,
                 "first_error": self.first_error,
                 "fallback_plans": self.mpc_fallbacks,

@@ -40,6 +40,22 @@ pub struct LcsKnot {
 }
 
 impl LcsKnot {
+    /// Removes the complementarity pairs `pairs` from the dynamics: their λ no longer act on
+    /// the state (D's columns zero) and each pair becomes 0 ≤ λ_j ⊥ λ_j ≥ 0, whose only
+    /// solution is λ_j = 0 (E, H, c rows zero; F's row and column the unit vector e_j, which
+    /// keeps F's symmetric part positive semidefinite). The dimensions stay the same.
+    pub fn disable_pairs(&mut self, pairs: &[usize]) {
+        for &j in pairs {
+            self.D.column_mut(j).fill(0.0);
+            self.E.row_mut(j).fill(0.0);
+            self.H.row_mut(j).fill(0.0);
+            self.F.row_mut(j).fill(0.0);
+            self.F.column_mut(j).fill(0.0);
+            self.F[(j, j)] = 1.0;
+            self.c[j] = 0.0;
+        }
+    }
+
     /// (n, m, k) = (states, complementarity pairs, inputs), from A, D and B.
     pub fn dims(&self) -> (usize, usize, usize) {
         (self.A.nrows(), self.D.ncols(), self.B.ncols())

@@ -39,6 +39,19 @@ impl ContactModel {
             ContactModel::StewartTrinkle => (2 + 2 * nd) * contacts,
         }
     }
+
+    /// The complementarity pairs (λ indices) of contact `i` of `contacts`, nd friction
+    /// directions: its 2·nd rays (Anitescu), or its γ, λ_n and 2·nd λ_t (Stewart–Trinkle).
+    pub fn pairs_of(&self, i: usize, contacts: usize, nd: usize) -> Vec<usize> {
+        let nt = 2 * nd;
+        match self {
+            ContactModel::Anitescu => (i * nt..(i + 1) * nt).collect(),
+            ContactModel::StewartTrinkle => [i, contacts + i]
+                .into_iter()
+                .chain(2 * contacts + i * nt..2 * contacts + (i + 1) * nt)
+                .collect(),
+        }
+    }
 }
 
 /// One contact at the linearisation point.

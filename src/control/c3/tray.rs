@@ -17,7 +17,11 @@
 //! J = [I₃ 0 0] for an end-effector point and J = [0, −[c − p_t]×, I₃] for a tray point c.
 //! [`TrayModel::lcs`] linearises at the current state (∂f/∂v analytic, ∂f/∂q of the
 //! gyroscopic term by central differences over the raw quaternion, which is zero at ω = 0) and
-//! builds the knot with [`super::lcs_factory::formulate`], repeated over the horizon.
+//! builds the knot with [`super::lcs_factory::formulate`], repeated over the horizon. With a
+//! `contact_cutoff` (this project's, not the dissertation's), the contacts farther apart than
+//! it at that state are taken out of the knot ([`super::lcs::LcsKnot::disable_pairs`]): the
+//! projection cannot then give a lifted tray forces from supports far below it by moving its
+//! cheap copy of the tray onto them.
 //!
 //! [`tray_target`] is the quaternion-error handling of Diss. 5.7.6: the target quaternion is
 //! put in the current one's hemisphere (q and −q are the same rotation, and the cost on the
@@ -75,6 +79,9 @@ pub struct TrayModel {
     pub contact_model: ContactModel,
     /// Gravity (m/s², positive).
     pub gravity: f64,
+    /// Contacts whose signed distance at the linearisation state exceeds this (m) carry no
+    /// force over the horizon ([`super::lcs::LcsKnot::disable_pairs`]); `None`: all can.
+    pub contact_cutoff: Option<f64>,
 }
 
 /// One contact of the model at a state.
@@ -350,13 +357,26 @@ impl TrayModel {
             )));
         }
         let lin = self.linearize(x);
-        let knot = formulate(
+        let contacts = self.contact_jacobians(x);
+        let mut knot = formulate(
             &lin,
-            &self.contact_jacobians(x),
+            &contacts,
             self.contact_model,
             self.friction_directions,
             dt,
         )?;
+        if let Some(cutoff) = self.contact_cutoff {
+            let far: Vec<usize> = contacts
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.phi > cutoff)
+                .flat_map(|(i, _)| {
+                    self.contact_model
+                        .pairs_of(i, contacts.len(), self.friction_directions)
+                })
+                .collect();
+            knot.disable_pairs(&far);
+        }
         Lcs::time_invariant(knot, horizon, dt)
     }
 }

@@ -46,6 +46,7 @@ pub(crate) fn model() -> TrayModel {
         friction_directions: 2,
         contact_model: ContactModel::Anitescu,
         gravity: G,
+        contact_cutoff: None,
     }
 }
 
@@ -568,6 +569,56 @@ fn stewart_trinkle_rests_and_counts() {
         xn[NQ + 6]
     );
     assert!(xn[NQ + 8].abs() < 1e-9, "no lift-off");
+}
+
+#[test]
+fn a_contact_beyond_the_cutoff_carries_no_force() {
+    let pairs = ContactModel::StewartTrinkle.pairs_of(3, 7, 2);
+    assert_eq!(pairs, vec![3, 10, 26, 27, 28, 29]);
+    assert_eq!(
+        ContactModel::Anitescu.pairs_of(3, 7, 2),
+        vec![12, 13, 14, 15]
+    );
+    let (free, mut cut) = (model(), model());
+    cut.contact_cutoff = Some(0.05);
+    // On the supports, every contact is within the cutoff: the same LCS.
+    let x = resting([0.0; 9], 0.0);
+    assert_eq!(
+        free.lcs(&x, 1, 0.075).unwrap(),
+        cut.lcs(&x, 1, 0.075).unwrap()
+    );
+    // Lifted 11.5 cm above the supports on the plate, sliding a little.
+    let v = [0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 0.05, 0.0, 0.1];
+    let x = state(
+        [0.45, 0.0, 0.589],
+        UnitQuaternion::identity(),
+        [0.45, 0.0, 0.605],
+        v,
+    );
+    let u = DVector::from_vec(vec![0.5, 0.0, 0.37 * G + G + 1.0]);
+    let (a, b) = (
+        free.lcs(&x, 1, 0.075).unwrap(),
+        cut.lcs(&x, 1, 0.075).unwrap(),
+    );
+    let (ka, kb) = (a.knot(0), b.knot(0));
+    // The plate's 12 rays are untouched (apart from the support forces' coupling in F), the
+    // supports' 16 act on nothing and are their own gap.
+    assert_eq!(ka.D.columns(0, 12), kb.D.columns(0, 12));
+    assert_eq!(ka.E.rows(0, 12), kb.E.rows(0, 12));
+    assert_eq!(ka.H.rows(0, 12), kb.H.rows(0, 12));
+    assert_eq!(ka.c.rows(0, 12), kb.c.rows(0, 12));
+    assert_eq!(ka.F.view((0, 0), (12, 12)), kb.F.view((0, 0), (12, 12)));
+    assert!(ka.D.columns(12, 16).amax() > 0.0);
+    assert_eq!(kb.D.columns(12, 16).amax(), 0.0);
+    assert_eq!(kb.F.view((12, 12), (16, 16)), DMatrix::identity(16, 16));
+    assert_eq!(kb.F.view((0, 12), (12, 16)).amax(), 0.0);
+    assert_eq!(kb.c.rows(12, 16).amax(), 0.0);
+    // The far supports carry nothing in the true LCS either, so its step is unchanged.
+    let (xa, la) = a.simulate(&x, &u).unwrap();
+    let (xb, lb) = b.simulate(&x, &u).unwrap();
+    assert!(la.rows(12, 16).amax() < 1e-12 && lb.rows(12, 16).amax() == 0.0);
+    assert!((&xa - &xb).amax() < 1e-12, "{}", &xa - &xb);
+    assert!(la.rows(0, 12).sum() > 1.0, "the plate carries the tray");
 }
 
 #[test]
