@@ -400,7 +400,9 @@ fn tray_model_section_is_checked() {
     std::fs::write(&path, bad).expect("write");
     let msgs = messages(&load_gains(&path).expect_err("zero cutoff")).join("\n");
     assert!(
-        msgs.contains("c3.model.contact_cutoff = 0 is not positive"),
+        msgs.contains(
+            "model.contact_cutoff = 0 is not positive (expected model.contact_cutoff > 0)"
+        ),
         "{msgs}"
     );
 }
