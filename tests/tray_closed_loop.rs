@@ -450,6 +450,14 @@ fn a_perturbed_retrieval_completes_the_table_5_1_sequence() {
         projections,
         &serde_json::json!(["c3plus", "miqp", "miqp", "c3plus"])
     );
+    // Every solve is counted under the projection it ran with, and both ran.
+    let by = &c["mpc"]["solve_wall_ms_by_projection"];
+    let count = |p: &str| by[p]["solves"].as_u64().unwrap();
+    assert!(count("c3plus") > 0 && count("miqp") > 0, "{by}");
+    assert_eq!(
+        count("c3plus") + count("miqp"),
+        c["mpc"]["solves"].as_u64().unwrap()
+    );
     let t = &c["tray"];
     assert!(t["dropped_at"].is_null(), "{t}");
     assert_eq!(t["targets_reached"], 4, "{t}");
