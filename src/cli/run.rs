@@ -392,8 +392,12 @@ pub(crate) fn tray_lines(c: &serde_json::Value) -> Vec<String> {
                     .collect()
             })
             .unwrap_or_default();
-        let mut others: Vec<&str> = own.iter().map(|(_, p)| *p).collect();
-        others.dedup();
+        let mut others: Vec<&str> = Vec::new();
+        for (_, p) in &own {
+            if !others.contains(p) {
+                others.push(p);
+            }
+        }
         for p in &others {
             let ids: Vec<String> = own
                 .iter()
@@ -526,14 +530,14 @@ mod tests {
     #[test]
     fn targets_with_their_own_projection_are_named_with_each_solve_time() {
         let mut s = summary(None);
-        s["mpc"]["target_projections"] = json!(["c3plus", "miqp", "miqp", "c3plus"]);
+        s["mpc"]["target_projections"] = json!(["c3plus", "miqp", "qp", "miqp"]);
         s["mpc"]["solve_wall_ms_by_projection"] =
             json!({ "c3plus": { "p50": 0.8 }, "miqp": { "p50": 9.25 } });
         let lines = tray_lines(&s);
         assert_eq!(
             lines.last().unwrap(),
-            "  C3 (c3plus; miqp for targets 2, 3): 40 plans/s on the simulated clock \
-             (latency fixed 0.025 s), solve wall time p50 1.20 ms (c3plus 0.80 ms, miqp 9.25 ms)"
+            "  C3 (c3plus; miqp for targets 2, 4; qp for target 3): 40 plans/s on the simulated \
+             clock (latency fixed 0.025 s), solve wall time p50 1.20 ms (c3plus 0.80 ms, miqp 9.25 ms)"
         );
     }
 
