@@ -316,9 +316,8 @@ pub struct TrayController {
     next_solve_at: f64,
     tau_bar: f64,
     // Statistics.
-    solve_wall: Vec<f64>,
-    /// The solver (index into `projections`) of each solve in `solve_wall`.
-    solve_solver: Vec<usize>,
+    /// Wall time (s) and solver (index into `projections`) of each solve.
+    solve_wall: Vec<(f64, usize)>,
     /// The solver of the solve in flight.
     solving_with: usize,
     /// The projection name of each of the MPC's solvers.
@@ -571,7 +570,6 @@ pub fn build(
         next_solve_at: 0.0,
         tau_bar: 0.0,
         solve_wall: Vec::new(),
-        solve_solver: Vec::new(),
         solving_with: 0,
         projections: projection_names,
         plans_used: 0,
@@ -712,8 +710,7 @@ impl TrayController {
     /// plan is available `latency` s after `t`: the filtered solve time τ̄, the next solve's
     /// time and the plan, time-parameterised from `t + τ̄` (5.5.4).
     fn finish_solve(&mut self, t: f64, wall: f64, latency: f64, result: SolveResult) {
-        self.solve_wall.push(wall);
-        self.solve_solver.push(self.solving_with);
+        self.solve_wall.push((wall, self.solving_with));
         let alpha = self.cfg.solve_time_filter_alpha;
         self.tau_bar = if self.tau_bar <= 0.0 {
             latency
@@ -998,7 +995,7 @@ impl Controller for TrayController {
         let mpc: f64 = if self.threaded() {
             0.0
         } else {
-            self.solve_wall[solves..].iter().sum()
+            self.solve_wall[solves..].iter().map(|(w, _)| w).sum()
         };
         self.tick_times
             .record((start.elapsed().as_secs_f64() - mpc).max(0.0));
@@ -1043,11 +1040,13 @@ impl Controller for TrayController {
         let reached = self.targets_reached();
         let n = self.ticks.max(1) as f64;
         let sim_time = self.last_t.max(1e-9);
-        // {p50, p99, max} (ms) of the solves `which` selects.
-        let quantiles = |which: &dyn Fn(usize) -> bool| {
-            let mut wall: Vec<f64> = (0..self.solve_wall.len())
-                .filter(|&i| which(i))
-                .map(|i| self.solve_wall[i])
+        // {solves, p50, p99, max} (ms) of one solver's solves (None: all of them).
+        let quantiles = |solver: Option<usize>| {
+            let mut wall: Vec<f64> = self
+                .solve_wall
+                .iter()
+                .filter(|(_, s)| solver.is_none_or(|k| k == *s))
+                .map(|(w, _)| *w)
                 .collect();
             wall.sort_by(f64::total_cmp);
             let pick = |p: f64| {
@@ -1060,7 +1059,7 @@ impl Controller for TrayController {
             .projections
             .iter()
             .enumerate()
-            .map(|(k, name)| (name.clone(), quantiles(&|i| self.solve_solver[i] == k)))
+            .map(|(k, name)| (name.clone(), quantiles(Some(k))))
             .collect();
         Some(serde_json::json!({
             "tray": {
@@ -1081,10 +1080,9 @@ impl Controller for TrayController {
             "mpc": {
                 "projection": self.cfg.projection,
                 "target_projections": self
-                    .cfg
                     .targets
                     .iter()
-                    .map(|t| t.projection.as_deref().unwrap_or(&self.cfg.projection))
+                    .map(|t| &self.projections[t.solver])
                     .collect::<Vec<_>>(),
                 "solves": self.solve_wall.len(),
                 "plans_used": self.plans_used,
@@ -1096,7 +1094,7 @@ impl Controller for TrayController {
                     (false, true) => format!("at least {} s, C3 thread", self.cfg.solve_latency),
                 },
                 "filtered_solve_time": self.tau_bar,
-                "solve_wall_ms": quantiles(&|_| true),
+                "solve_wall_ms": quantiles(None),
                 "solve_wall_ms_by_projection": by_projection,
                 "errors": self.mpc_errors,
                 "first_error": self.first_error,
