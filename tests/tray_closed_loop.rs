@@ -464,6 +464,33 @@ fn a_perturbed_retrieval_completes_the_table_5_1_sequence() {
     assert_eq!(t["success"], true, "{t}");
     let place = t["targets"][3]["min_distance"].as_f64().unwrap();
     assert!(place < 0.05, "{t}");
+    // The lift (xy = "in_place") was given where the retrieve left the tray: within reach of
+    // target 1's x, y, but not Table 5.1's written [0.45, 0]; its plate target is the plate's
+    // position then, behind the tray; both at the written heights.
+    let xyz = |k: usize, what: &str| -> Vec<f64> {
+        let v = t["targets"][k][what].as_array().unwrap();
+        v.iter().map(|x| x.as_f64().unwrap()).collect()
+    };
+    let (lift, lift_ee) = (xyz(1, "tray"), xyz(1, "ee"));
+    assert!(
+        ((lift[0] - 0.45).powi(2) + lift[1].powi(2)).sqrt() < 0.05,
+        "{t}"
+    );
+    assert!(
+        lift[0] != 0.45 && lift[2] == 0.605 && lift_ee[2] == 0.590,
+        "{t}"
+    );
+    assert!(lift_ee[0] < lift[0], "{t}");
+    // The carry (xy = "keep_offset"): the tray's target as written, the plate's keeps the
+    // tray's offset on it at the lift's end, inside the workspace x in [0.4, 0.6].
+    let (carry, carry_ee) = (xyz(2, "tray"), xyz(2, "ee"));
+    assert_eq!(carry, vec![0.60, 0.0, 0.605]);
+    assert!(
+        carry_ee[0] < 0.60 && carry_ee[0] >= 0.4 && carry_ee[2] == 0.590,
+        "{t}"
+    );
+    // The place is as written.
+    assert_eq!(xyz(3, "ee"), vec![0.60, 0.0, 0.475]);
 }
 
 /// `tasks/tray_rotate.toml` (Diss. 5.7.6, re-tuned gains/tray_wall_c3_sim.toml) turns the tray

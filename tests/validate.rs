@@ -290,6 +290,29 @@ fn tray_projections_are_checked_for_the_task_and_each_target() {
 }
 
 #[test]
+fn tray_target_xy_is_checked() {
+    // The first target is given at the start: it cannot follow where a target left the tray.
+    check_fixture(
+        "tasks/bad_tray_first_xy.toml",
+        &[(
+            "tasks/bad_tray_first_xy.toml",
+            30,
+            74,
+            "the first target is given at the start",
+        )],
+    );
+    check_fixture(
+        "tasks/bad_tray_xy.toml",
+        &[(
+            "tasks/bad_tray_xy.toml",
+            31,
+            74,
+            "unknown variant `here` (expected one of `given`, `in_place`, `keep_offset`)",
+        )],
+    );
+}
+
+#[test]
 fn nonpositive_times_are_rejected() {
     check_fixture(
         "tasks/bad_times.toml",

@@ -54,7 +54,7 @@ pub use sweep::{
 pub use task::{
     CommandKnotConfig, ContactLawKind, ControllerConfig, ControllerKind, InitialNoise,
     InitialState, JointPdConfig, LoadedTask, ObjectShape, OscControllerConfig, OscStateConfig,
-    Perturbation, RunControllerConfig, SimSettings, SuccessConfig, TaskConfig,
+    Perturbation, RunControllerConfig, SimSettings, SuccessConfig, TargetXy, TaskConfig,
     TrayControllerConfig, TrayTargetConfig, WorldBox, WorldConfig, WorldObject,
     DEFAULT_HUNT_CROSSLEY_DISSIPATION,
 };

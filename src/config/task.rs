@@ -545,6 +545,36 @@ pub struct TrayTargetConfig {
     /// projection used has a solver of its own, with its own warm starts.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub projection: Option<String>,
+    /// Where the target's x, y come from when it is given (default `"given"`); not for the
+    /// first target, which is given at the start.
+    #[serde(default, skip_serializing_if = "TargetXy::is_given")]
+    pub xy: TargetXy,
+}
+
+/// Where a tray target's horizontal coordinates come from (`xy` of a target). Neither is in
+/// the dissertation: both let a target follow where the previous one left the tray on the
+/// plate (docs/studies/tray/README.md, "Tenth round").
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TargetXy {
+    /// `tray` and `ee` as written.
+    #[default]
+    Given,
+    /// The tray's and the end effector's x, y are where they are when the target is given;
+    /// only z comes from `tray` and `ee` (lift the tray where it sits). The written x, y are
+    /// not used.
+    InPlace,
+    /// The tray's x, y as written; the end effector's x, y keep their offset from the tray's
+    /// when the target is given, within the MPC's workspace (carry the tray where it sits on
+    /// the plate). The written `ee` x, y are not used.
+    KeepOffset,
+}
+
+impl TargetXy {
+    /// Whether the x, y are the written ones.
+    pub fn is_given(&self) -> bool {
+        *self == TargetXy::Given
+    }
 }
 
 fn default_tray_object() -> String {
@@ -1221,6 +1251,13 @@ fn check_tray(tray: Option<&TrayControllerConfig>, p: &KeyPath, c: &mut Checker)
         c.non_negative(gp.join("idle"), g.idle);
         if let Some(p) = &g.projection {
             check_projection(gp.join("projection"), p, c);
+        }
+        if i == 0 && !g.xy.is_given() {
+            c.value(
+                gp.join("xy"),
+                "the first target is given at the start, before the tray has been moved",
+                "xy = \"given\" (the default) for the first target",
+            );
         }
     }
     c.positive(tp.join("reach_radius"), t.reach_radius);

@@ -40,7 +40,7 @@ use super::controller::Controller;
 use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings};
 use super::tray_thread::{MpcThread, SolveResult, SolvedPlan};
 use super::{build_model, CoordinateMap, TaskError};
-use crate::config::{LoadedTask, TrayControllerConfig};
+use crate::config::{LoadedTask, TargetXy, TrayControllerConfig};
 use crate::control::c3::tray::{TrayModel, NQ, NU, NX};
 use crate::control::c3::tray_mpc::TrayMpc;
 use crate::control::c3::Projection;
@@ -253,6 +253,28 @@ struct Target {
     idle: f64,
     /// The MPC's solver for it (its projection; [`TrayMpc::select`]).
     solver: usize,
+    /// Where its x, y come from when it is given.
+    xy: TargetXy,
+}
+
+impl Target {
+    /// Fixes the x, y of a target given with the tray at `tray` and the end effector at `ee`
+    /// (its `xy`); `ee_xy` bounds the end effector's (the MPC's workspace).
+    fn resolve(&mut self, tray: &Vector3<f64>, ee: &Vector3<f64>, ee_xy: &[(f64, f64); 2]) {
+        let (tray_xy, ee_xy_des) = match self.xy {
+            TargetXy::Given => return,
+            TargetXy::InPlace => ([tray.x, tray.y], [ee.x, ee.y]),
+            TargetXy::KeepOffset => (
+                [self.tray.x, self.tray.y],
+                [self.tray.x + ee.x - tray.x, self.tray.y + ee.y - tray.y],
+            ),
+        };
+        for i in 0..2 {
+            self.tray[i] = tray_xy[i];
+            self.x_des[7 + i] = tray_xy[i];
+            self.x_des[i] = ee_xy_des[i].clamp(ee_xy[i].0, ee_xy[i].1);
+        }
+    }
 }
 
 /// Per-target record for the summary.
@@ -308,6 +330,9 @@ pub struct TrayController {
     current: usize,
     within_since: Option<f64>,
     records: Vec<TargetRecord>,
+    /// The MPC workspace's end-effector x and y ranges (m), for targets that keep the plate's
+    /// offset from the tray.
+    ee_xy_bounds: [(f64, f64); 2],
     started: bool,
     hold_ee: Vector3<f64>,
     /// The plan in use and the one being solved (with the time it becomes available).
@@ -482,6 +507,7 @@ pub fn build(
                 x_des: x,
                 idle: t.idle,
                 solver: projections.iter().position(|p| *p == name).unwrap_or(0),
+                xy: t.xy,
             }
         })
         .collect();
@@ -538,6 +564,10 @@ pub fn build(
         lambda_des: vec![],
     };
     let ntargets = targets.len();
+    let ee_xy_bounds = match &c3g.workspace {
+        Some(ws) => [(ws.ee_min[0], ws.ee_max[0]), (ws.ee_min[1], ws.ee_max[1])],
+        None => [(f64::NEG_INFINITY, f64::INFINITY); 2],
+    };
     Ok(TrayController {
         osc: Osc::new(m, settings, objectives, vec![], vec![], osc_acts),
         qp: OscQpSolver::new().map_err(|e| setup(e.to_string()))?,
@@ -563,6 +593,7 @@ pub fn build(
         current: 0,
         within_since: None,
         records: vec![TargetRecord::given(None); ntargets],
+        ee_xy_bounds,
         started: false,
         hold_ee: Vector3::zeros(),
         active: None,
@@ -775,6 +806,8 @@ impl TrayController {
                 self.current += 1;
                 self.within_since = None;
                 self.records[self.current] = TargetRecord::given(Some(t));
+                let ee = self.ee_point.position(self.osc.data());
+                self.targets[self.current].resolve(p, &ee, &self.ee_xy_bounds);
                 // Neither call fails: build checked the target's length and solver index.
                 // The MPC's thread takes both with each solve.
                 if let Planner::Inline(mpc) = &mut self.planner {
@@ -1067,7 +1100,9 @@ impl Controller for TrayController {
                 "targets_total": self.targets.len(),
                 "targets_reached": reached,
                 "current_target": self.current,
-                "targets": self.records.iter().map(|r| serde_json::json!({
+                "targets": self.records.iter().zip(&self.targets).map(|(r, tg)| serde_json::json!({
+                    "tray": [tg.tray.x, tg.tray.y, tg.tray.z],
+                    "ee": [tg.x_des[0], tg.x_des[1], tg.x_des[2]],
                     "given_at": r.given_at,
                     "reached_at": r.reached_at,
                     "min_distance": if r.min_distance.is_finite() { Some(r.min_distance) } else { None },
@@ -1110,5 +1145,69 @@ impl Controller for TrayController {
             "force_objective": self.cfg.force_objective,
             "force_error_rms_n": (self.force_err_sq / n).sqrt(),
         }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn target(xy: TargetXy) -> Target {
+        let mut x_des = DVector::zeros(NX);
+        x_des
+            .fixed_rows_mut::<3>(0)
+            .copy_from_slice(&[0.60, 0.0, 0.590]);
+        x_des[3] = 1.0;
+        x_des
+            .fixed_rows_mut::<3>(7)
+            .copy_from_slice(&[0.60, 0.0, 0.605]);
+        Target {
+            tray: Vector3::new(0.60, 0.0, 0.605),
+            x_des,
+            idle: 0.5,
+            solver: 0,
+            xy,
+        }
+    }
+
+    /// Each `xy` mode moves only the x, y it names, and the written z and orientation stay.
+    #[test]
+    fn a_target_takes_its_xy_from_where_the_tray_sits_on_the_plate() {
+        let bounds = [(0.4, 0.6), (-0.1, 0.1)];
+        // The tray 6.5 cm ahead of the plate centre and 1 cm to the side.
+        let tray = Vector3::new(0.515, 0.01, 0.50);
+        let ee = Vector3::new(0.45, 0.0, 0.485);
+        let written = target(TargetXy::Given);
+
+        let mut given = target(TargetXy::Given);
+        given.resolve(&tray, &ee, &bounds);
+        assert_eq!(given.x_des, written.x_des);
+        assert_eq!(given.tray, written.tray);
+
+        let mut in_place = target(TargetXy::InPlace);
+        in_place.resolve(&tray, &ee, &bounds);
+        assert_eq!(in_place.tray, Vector3::new(0.515, 0.01, 0.605));
+        assert_eq!(in_place.x_des.rows(7, 3).as_slice(), &[0.515, 0.01, 0.605]);
+        assert_eq!(in_place.x_des.rows(0, 3).as_slice(), &[0.45, 0.0, 0.590]);
+        assert_eq!(in_place.x_des.rows(3, 4), written.x_des.rows(3, 4));
+
+        // The plate keeps its offset behind the tray: 0.60 - 0.065 = 0.535, y -0.01.
+        let mut keep = target(TargetXy::KeepOffset);
+        keep.resolve(&tray, &ee, &bounds);
+        assert_eq!(keep.tray, written.tray);
+        assert_eq!(keep.x_des.rows(7, 3), written.x_des.rows(7, 3));
+        assert!((keep.x_des[0] - 0.535).abs() < 1e-12, "{}", keep.x_des[0]);
+        assert!((keep.x_des[1] + 0.01).abs() < 1e-12, "{}", keep.x_des[1]);
+        assert_eq!(keep.x_des[2], 0.590);
+
+        // A plate ahead of the tray would be sent beyond the workspace: it stops at its bound.
+        let mut clamped = target(TargetXy::KeepOffset);
+        clamped.resolve(
+            &Vector3::new(0.45, 0.0, 0.5),
+            &Vector3::new(0.50, 0.15, 0.485),
+            &bounds,
+        );
+        assert_eq!(clamped.x_des[0], 0.6);
+        assert_eq!(clamped.x_des[1], 0.1);
     }
 }
