@@ -407,8 +407,8 @@ fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() 
 /// The tasks' own, re-tuned gains (gains/tray_c3_sim.toml; docs/studies/tray/README.md): from
 /// the Table 5.1 start the plate slides the tray off its supports and reaches target 1 (within
 /// 5 cm of [0.45, 0, 0.49]), which Table 5.3 itself never does in this simulator (closest 0.25
-/// m, the start). Measured at the unperturbed start: reached at 8.6 s (and the later targets at
-/// 14.2, 17.6 and 20.3 s); over 60 perturbed seed-loop trials 40 reach it (docs/studies/tray/
+/// m, the start). Measured at the unperturbed start: reached at 4.2 s (and the later targets at
+/// 9.6, 12.9 and 15.0 s); over 60 perturbed seed-loop trials 54 reach it (docs/studies/tray/
 /// README.md, "Tenth round"). The closed loop is sensitive to
 /// small changes (the gait of strokes differs), so a legitimate change of the plans can move
 /// this time: re-measure with the sweep then.
@@ -428,8 +428,8 @@ fn the_re_tuned_retrieval_reaches_the_first_target() {
 /// 22: tray shifted by up to 1 cm and 0.05 rad, as in the sweeps): retrieve (C3+), hold 0.5
 /// s, lift (MIQP), hold 3 s, carry over the supports (MIQP), place back on them (C3+), without
 /// dropping the tray; the lift where the retrieve left the tray, the carry keeping the plate's
-/// offset (`xy`). Measured: all four targets, each within 1.6 cm, the place within 3.1 cm.
-/// 29 of 60 perturbed trials complete (docs/studies/tray/README.md, "Tenth round"), so this
+/// offset (`xy`). Measured: all four targets, target 1 within 3.5 cm, the others within 1.4 cm.
+/// 40 of 60 perturbed trials complete (docs/studies/tray/README.md, "Tenth round"), so this
 /// seed is one of the successes, not a typical run; like the test above it moves with any
 /// change of the plans and must then be re-picked from a seed loop.
 #[test]
