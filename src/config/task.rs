@@ -560,9 +560,9 @@ pub enum TargetXy {
     /// `tray` and `ee` as written.
     #[default]
     Given,
-    /// The tray's and the end effector's x, y are where they are when the target is given;
-    /// only z comes from `tray` and `ee` (lift the tray where it sits). The written x, y are
-    /// not used.
+    /// The tray's and the end effector's x, y are where they are when the target is given
+    /// (the end effector's within the MPC's workspace); only z comes from `tray` and `ee`
+    /// (lift the tray where it sits). The written x, y are not used.
     InPlace,
     /// The tray's x, y as written; the end effector's x, y keep their offset from the tray's
     /// when the target is given, within the MPC's workspace (carry the tray where it sits on
