@@ -37,7 +37,7 @@
 //!   within `reach_radius` of it; the next is given once it has stayed there for its idle time.
 //!   A target's `xy` (this project's, not the dissertation's) may take its x, y when it is
 //!   given: from where the tray and the plate are (`in_place`), or the plate's from the tray
-//!   target plus the plate's offset from the tray (`keep_offset`) ([`Target::resolve`]).
+//!   target plus the plate's offset from the tray (`keep_offset`) (`Target::resolve`).
 
 use super::controller::Controller;
 use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings};
