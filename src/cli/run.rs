@@ -380,30 +380,19 @@ pub(crate) fn tray_lines(c: &serde_json::Value) -> Vec<String> {
             .and_then(Value::as_str)
             .unwrap_or("?")
             .to_string();
-        // Targets with a projection of their own: "c3plus; miqp for targets 2, 3".
-        let own: Vec<(usize, &str)> = m
-            .get("target_projections")
-            .and_then(Value::as_array)
-            .map(|a| {
-                a.iter()
-                    .enumerate()
-                    .filter_map(|(i, p)| p.as_str().map(|p| (i + 1, p)))
-                    .filter(|(_, p)| *p != proj)
-                    .collect()
-            })
-            .unwrap_or_default();
-        let mut others: Vec<&str> = Vec::new();
-        for (_, p) in &own {
-            if !others.contains(p) {
-                others.push(p);
+        // Targets with a projection of their own, grouped in order of first use:
+        // "c3plus; miqp for targets 2, 3".
+        let mut own: Vec<(&str, Vec<String>)> = Vec::new();
+        let targets = m.get("target_projections").and_then(Value::as_array);
+        for (i, p) in targets.into_iter().flatten().enumerate() {
+            if let Some(p) = p.as_str().filter(|p| *p != proj) {
+                match own.iter_mut().find(|(q, _)| *q == p) {
+                    Some((_, ids)) => ids.push((i + 1).to_string()),
+                    None => own.push((p, vec![(i + 1).to_string()])),
+                }
             }
         }
-        for p in &others {
-            let ids: Vec<String> = own
-                .iter()
-                .filter(|(_, q)| q == p)
-                .map(|(i, _)| i.to_string())
-                .collect();
+        for (p, ids) in &own {
             let s = if ids.len() > 1 { "s" } else { "" };
             proj += &format!("; {p} for target{s} {}", ids.join(", "));
         }

@@ -251,7 +251,7 @@ const DROP_DEPTH: f64 = 0.15;
 /// One target of the sequence, in LCS coordinates.
 #[derive(Debug, Clone)]
 struct Target {
-    tray: Vector3<f64>,
+    /// The MPC's desired state; its tray position (entries 7..10) is what "reached" measures.
     x_des: DVector<f64>,
     idle: f64,
     /// The MPC's solver for it (its projection; [`TrayMpc::select`]).
@@ -261,19 +261,24 @@ struct Target {
 }
 
 impl Target {
+    /// The tray's target position (m, world).
+    fn tray(&self) -> Vector3<f64> {
+        Vector3::new(self.x_des[7], self.x_des[8], self.x_des[9])
+    }
+
     /// Fixes the x, y of a target given with the tray at `tray` and the end effector at `ee`
     /// (its `xy`); `ee_xy` bounds the end effector's (the MPC's workspace).
     fn resolve(&mut self, tray: &Vector3<f64>, ee: &Vector3<f64>, ee_xy: &[(f64, f64); 2]) {
+        let written = self.tray();
         let (tray_xy, ee_xy_des) = match self.xy {
             TargetXy::Given => return,
             TargetXy::InPlace => ([tray.x, tray.y], [ee.x, ee.y]),
             TargetXy::KeepOffset => (
-                [self.tray.x, self.tray.y],
-                [self.tray.x + ee.x - tray.x, self.tray.y + ee.y - tray.y],
+                [written.x, written.y],
+                [written.x + ee.x - tray.x, written.y + ee.y - tray.y],
             ),
         };
         for i in 0..2 {
-            self.tray[i] = tray_xy[i];
             self.x_des[7 + i] = tray_xy[i];
             self.x_des[i] = ee_xy_des[i].clamp(ee_xy[i].0, ee_xy[i].1);
         }
@@ -506,7 +511,6 @@ pub fn build(
             x.fixed_rows_mut::<3>(7).copy_from_slice(&t.tray);
             let name = t.projection.as_deref().unwrap_or(&tcfg.projection);
             Target {
-                tray: Vector3::from(t.tray),
                 x_des: x,
                 idle: t.idle,
                 solver: projections.iter().position(|p| *p == name).unwrap_or(0),
@@ -795,7 +799,7 @@ impl TrayController {
     /// Target bookkeeping at time `t` with the tray at `p`, orientation `quat` ([w, x, y, z]).
     fn update_target(&mut self, t: f64, p: &Vector3<f64>, quat: &[f64; 4]) {
         let tg = &self.targets[self.current];
-        let dist = (p - tg.tray).norm();
+        let dist = (p - tg.tray()).norm();
         let angle = quat_angle_deg(quat, &tg.x_des);
         let rec = &mut self.records[self.current];
         rec.min_distance = rec.min_distance.min(dist);
@@ -1071,7 +1075,7 @@ impl Controller for TrayController {
 
     fn report(&self) -> Option<serde_json::Value> {
         let last = &self.targets[self.current];
-        let pos_err = (self.last_tray - last.tray).norm();
+        let pos_err = (self.last_tray - last.tray()).norm();
         let angle = quat_angle_deg(&self.last_tray_quat, &last.x_des);
         let reached = self.targets_reached();
         let n = self.ticks.max(1) as f64;
@@ -1104,7 +1108,7 @@ impl Controller for TrayController {
                 "targets_reached": reached,
                 "current_target": self.current,
                 "targets": self.records.iter().zip(&self.targets).map(|(r, tg)| serde_json::json!({
-                    "tray": [tg.tray.x, tg.tray.y, tg.tray.z],
+                    "tray": [tg.x_des[7], tg.x_des[8], tg.x_des[9]],
                     "ee": [tg.x_des[0], tg.x_des[1], tg.x_des[2]],
                     "given_at": r.given_at,
                     "reached_at": r.reached_at,
@@ -1165,7 +1169,6 @@ mod tests {
             .fixed_rows_mut::<3>(7)
             .copy_from_slice(&[0.60, 0.0, 0.605]);
         Target {
-            tray: Vector3::new(0.60, 0.0, 0.605),
             x_des,
             idle: 0.5,
             solver: 0,
@@ -1185,11 +1188,11 @@ mod tests {
         let mut given = target(TargetXy::Given);
         given.resolve(&tray, &ee, &bounds);
         assert_eq!(given.x_des, written.x_des);
-        assert_eq!(given.tray, written.tray);
+        assert_eq!(given.tray(), written.tray());
 
         let mut in_place = target(TargetXy::InPlace);
         in_place.resolve(&tray, &ee, &bounds);
-        assert_eq!(in_place.tray, Vector3::new(0.515, 0.01, 0.605));
+        assert_eq!(in_place.tray(), Vector3::new(0.515, 0.01, 0.605));
         assert_eq!(in_place.x_des.rows(7, 3).as_slice(), &[0.515, 0.01, 0.605]);
         assert_eq!(in_place.x_des.rows(0, 3).as_slice(), &[0.45, 0.0, 0.590]);
         assert_eq!(in_place.x_des.rows(3, 4), written.x_des.rows(3, 4));
@@ -1197,7 +1200,7 @@ mod tests {
         // The plate keeps its offset behind the tray: 0.60 - 0.065 = 0.535, y -0.01.
         let mut keep = target(TargetXy::KeepOffset);
         keep.resolve(&tray, &ee, &bounds);
-        assert_eq!(keep.tray, written.tray);
+        assert_eq!(keep.tray(), written.tray());
         assert_eq!(keep.x_des.rows(7, 3), written.x_des.rows(7, 3));
         assert!((keep.x_des[0] - 0.535).abs() < 1e-12, "{}", keep.x_des[0]);
         assert!((keep.x_des[1] + 0.01).abs() < 1e-12, "{}", keep.x_des[1]);
