@@ -407,9 +407,9 @@ fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() 
 /// The tasks' own, re-tuned gains (gains/tray_c3_sim.toml; docs/studies/tray/README.md): from
 /// the Table 5.1 start the plate slides the tray off its supports and reaches target 1 (within
 /// 5 cm of [0.45, 0, 0.49]), which Table 5.3 itself never does in this simulator (closest 0.25
-/// m, the start). Measured at the unperturbed start: reached at 4.2 s (and the later targets at
-/// 9.6, 12.9 and 15.0 s); over 60 perturbed seed-loop trials 54 reach it (docs/studies/tray/
-/// README.md, "Tenth round"). The closed loop is sensitive to
+/// m, the start). Measured at the unperturbed start: reached at 9.1 s (and the next two targets
+/// at 20.9 and 24.3 s); over 60 perturbed seed-loop trials 57 reach it (docs/studies/tray/
+/// README.md, "Eleventh round"). The closed loop is sensitive to
 /// small changes (the gait of strokes differs), so a legitimate change of the plans can move
 /// this time: re-measure with the sweep then.
 #[test]
@@ -425,24 +425,25 @@ fn the_re_tuned_retrieval_reaches_the_first_target() {
 }
 
 /// The whole sequence of `tasks/tray_retrieve.toml`, end to end, on one perturbed start (seed
-/// 22: tray shifted by up to 1 cm and 0.05 rad, as in the sweeps): retrieve (C3+), hold 0.5
+/// 42: tray shifted by up to 1 cm and 0.05 rad, as in the sweeps): retrieve (C3+), hold 0.5
 /// s, lift (MIQP), hold 3 s, carry over the supports (MIQP), place back on them (C3+), without
 /// dropping the tray; the lift where the retrieve left the tray, the carry keeping the plate's
-/// offset (`xy`). Measured: all four targets, target 1 within 3.5 cm, the others within 1.4 cm.
-/// 40 of 60 perturbed trials complete (docs/studies/tray/README.md, "Tenth round"), so this
-/// seed is one of the successes, not a typical run; like the test above it moves with any
-/// change of the plans and must then be re-picked from a seed loop.
+/// offset (`xy`). Measured: all four targets, at 6.0, 7.3, 10.7 and 12.6 s, target 1 within
+/// 1.4 cm, the place within 3.6 cm. 47 of 60 perturbed trials complete (docs/studies/tray/
+/// README.md, "Eleventh round"), so this seed is one of the successes, not a typical run; it
+/// completes with 3, 12 and 24 points on the simulated plate. Like the test above it moves
+/// with any change of the plans and must then be re-picked from a seed loop.
 #[test]
 fn a_perturbed_retrieval_completes_the_table_5_1_sequence() {
     let ov = vec![
-        ("sim.seed".to_owned(), "22".to_owned()),
+        ("sim.seed".to_owned(), "42".to_owned()),
         (
             "initial.noise".to_owned(),
             "{ object_xy = 0.01, object_yaw = 0.05 }".to_owned(),
         ),
     ];
     let task = load_task(task_path(), &ov).expect("task loads");
-    let s = run_completed(&task, 25.0);
+    let s = run_completed(&task, 16.0);
     let c = s.controller.as_ref().expect("controller report");
     assert_eq!(c["mpc"]["errors"], 0);
     // The lift and the carry ran on the MIQP solver.
@@ -496,8 +497,8 @@ fn a_perturbed_retrieval_completes_the_table_5_1_sequence() {
 
 /// `tasks/tray_rotate.toml` (Diss. 5.7.6, re-tuned gains/tray_wall_c3_sim.toml) turns the tray
 /// back from +45 and from -45 deg against the wall, keeping it on the plate. Measured: final
-/// errors 2.8 deg (+45) and 1.3 deg (-45); over 20 perturbed trials every final error is below
-/// 4.5 deg (sweeps/tray_rotate_trials.toml). With Table 5.4 it stays at 45 deg.
+/// errors 3.7 deg (+45) and 1.1 deg (-45); over 20 perturbed trials every final error is below
+/// 7.5 deg (sweeps/tray_rotate_trials.toml). With Table 5.4 it stays at 45 deg.
 #[test]
 fn the_re_tuned_rotation_turns_the_tray_back_in_both_directions() {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/tray_rotate.toml");
