@@ -916,7 +916,28 @@ fn tray_retrieve_over_memq_reads_the_tray_from_object_states() {
     assert_eq!(mpc["errors"], 0, "{}", mpc["first_error"]);
     let plans = mpc["plans_used"].as_u64().unwrap();
     assert!(plans as f64 > 0.5 * duration / 0.025, "{plans} plans");
-    // The controller's tray is the simulator's (its last frame, <= 0.1 s old).
+    // The controller's tray is the simulator's, one frame old at most: off by no more than
+    // the tray moves in one frame. That bound is the largest step between two frames as
+    // received (`/objects`), with 5 mm and half of it again to spare. The plate's strokes move
+    // the tray 1.7-2.7 cm per frame at most (three runs); a view stuck at the start would be
+    // 20 cm off in x, another object's or swapped coordinates tens of cm.
+    let frames = ctl::log::read_messages(&log, "/objects").unwrap();
+    let xyz = |m: &ctl::log::LoggedMessage| -> Vec<f64> {
+        let p = m.value["position"].as_array().unwrap();
+        p[4..7].iter().map(|x| x.as_f64().unwrap()).collect()
+    };
+    let step = frames
+        .windows(2)
+        .flat_map(|w| {
+            let (a, b) = (xyz(&w[0]), xyz(&w[1]));
+            (0..3).map(move |k| (a[k] - b[k]).abs())
+        })
+        .fold(0.0, f64::max);
+    println!("largest step of the tray between two frames: {step:.4} m");
+    assert!(
+        step > 0.0 && step < 0.1,
+        "largest step between frames {step} m"
+    );
     let qn = &sim.world().model.q_names;
     let ix = qn.iter().position(|n| n == "tray_x").unwrap();
     let p = sim.q();
@@ -924,8 +945,8 @@ fn tray_retrieve_over_memq_reads_the_tray_from_object_states() {
     for k in 0..3 {
         let d = (seen[k].as_f64().unwrap() - p[ix + k]).abs();
         assert!(
-            d < 0.02,
-            "tray coordinate {k}: controller {} vs simulator {}",
+            d < 1.5 * step + 0.005,
+            "tray coordinate {k}: controller {} vs simulator {} (largest step between frames {step} m)",
             seen[k],
             p[ix + k]
         );
