@@ -348,11 +348,13 @@ fn closed_loop_pulls_the_tray_toward_the_first_target() {
     // C3+ QP step raised to 100 (docs/studies/tray/README.md: with Table 5.3's 10 the QP's plan
     // pulls the tray with contact forces the projection does not keep, and the arm runs the
     // other way), the plan drags the tray more than 10 cm toward the robot within 0.6 s and it
-    // stays there on the plate (measured: 0.132 m left). A sign error in the contact
+    // stays there on the plate (measured: 0.134 m left; 0.132 with the simulator's old
+    // three-point plate). A sign error in the contact
     // Jacobians, the plan-to-OSC map or the force feed-forward stops this progress. The
     // weight is a narrow optimum (30 and 60 leave the tray where it is, 150 gets to 0.184 m),
     // so a legitimate change of the plans can also move this figure: re-measure then.
     let (end, closest) = retrieve_progress(100.0, 0.6);
+    println!("w_Glambda 100, 0.6 s: closest approach {closest:.3} m, at the end {end:.3} m");
     assert!(closest < 0.15, "closest approach {closest} m");
     assert!(end < 0.16, "distance at the end {end} m");
 }
