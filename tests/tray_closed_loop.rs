@@ -410,8 +410,8 @@ fn the_lcs_and_the_simulator_agree_that_the_first_plan_does_not_move_the_tray() 
 /// the Table 5.1 start the plate slides the tray off its supports and reaches target 1 (within
 /// 5 cm of [0.45, 0, 0.49]), which Table 5.3 itself never does in this simulator (closest 0.25
 /// m, the start). Measured at the unperturbed start: reached at 9.1 s (and the later targets at
-/// 20.9, 24.3 and 26.3 s); over 60 perturbed seed-loop trials 57 reach it (docs/studies/tray/
-/// README.md, "Eleventh round"). The closed loop is sensitive to
+/// 10.6, 13.6 and 14.5 s); over 60 perturbed seed-loop trials 57 reach it (docs/studies/tray/
+/// README.md, "Twelfth round"). The closed loop is sensitive to
 /// small changes (the gait of strokes differs), so a legitimate change of the plans can move
 /// this time: re-measure with the sweep then.
 #[test]
@@ -431,8 +431,8 @@ fn the_re_tuned_retrieval_reaches_the_first_target() {
 /// s, lift (MIQP), hold 3 s, carry over the supports (MIQP), place back on them (C3+), without
 /// dropping the tray; the lift where the retrieve left the tray, the carry keeping the plate's
 /// offset (`xy`). Measured: all four targets, at 6.0, 7.3, 10.7 and 12.6 s, target 1 within
-/// 1.4 cm, the place within 3.6 cm. 51 of 60 perturbed trials complete within the task's 30 s
-/// (docs/studies/tray/README.md, "Eleventh round"), so this seed is one of the successes, not a
+/// 1.4 cm, the place within 3.6 cm. 54 of 60 perturbed trials complete within the task's 30 s
+/// (docs/studies/tray/README.md, "Twelfth round"), so this seed is one of the successes, not a
 /// typical run; it completes with 3, 12 and 24 points on the simulated plate. Like the test
 /// above it moves with any change of the plans and must then be re-picked from a seed loop.
 #[test]

@@ -52,7 +52,7 @@ pub use sweep::{
     SweepLog, SweepParameter,
 };
 pub use task::{
-    CommandKnotConfig, ContactLawKind, ControllerConfig, ControllerKind, InitialNoise,
+    CommandKnotConfig, ContactLawKind, ControllerConfig, ControllerKind, IdleTimer, InitialNoise,
     InitialState, JointPdConfig, LoadedTask, ObjectShape, OscControllerConfig, OscStateConfig,
     Perturbation, RunControllerConfig, SimSettings, SuccessConfig, TargetXy, TaskConfig,
     TrayControllerConfig, TrayTargetConfig, WorldBox, WorldConfig, WorldObject,

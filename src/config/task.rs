@@ -487,9 +487,12 @@ pub struct TrayControllerConfig {
     /// Name of the tray in `[[world.objects]]` (default `"tray"`).
     #[serde(default = "default_tray_object")]
     pub object: String,
-    /// Targets in sequence (Diss. Table 5.1); the next is given once the tray has been within
-    /// `reach_radius` of this one for its `idle` time. At least one.
+    /// Targets in sequence (Diss. Table 5.1); the next is given once this one's `idle` time has
+    /// passed on the `idle_timer`. At least one.
     pub targets: Vec<TrayTargetConfig>,
+    /// When a target's idle time starts (default `"first_reach"`).
+    #[serde(default, skip_serializing_if = "IdleTimer::is_first_reach")]
+    pub idle_timer: IdleTimer,
     /// Distance of the tray from its target position that counts as reached (m, > 0; Diss.
     /// 5.6.1: 5 cm).
     #[serde(default = "default_reach_radius")]
@@ -549,6 +552,29 @@ pub struct TrayTargetConfig {
     /// first target, which is given at the start.
     #[serde(default, skip_serializing_if = "TargetXy::is_given")]
     pub xy: TargetXy,
+}
+
+/// When a tray target's idle time starts (`idle_timer` of `[controller.osc.tray]`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IdleTimer {
+    /// When the tray first comes within reach of the target; leaving the reach does not stop
+    /// or restart it. Table 5.1's idle time "indicates how long the robot must remain at the
+    /// target before the next target is given"; the reference implementation
+    /// (dairlib's `PlateBalancingTargetGenerator`) starts the time at the first entry and gives
+    /// the next target once it has passed, wherever the tray is then.
+    #[default]
+    FirstReach,
+    /// Each time the tray comes within reach; leaving the reach restarts it, so the tray must
+    /// stay within reach for the whole idle time (this project's reading before 2026-12-18).
+    WithinReach,
+}
+
+impl IdleTimer {
+    /// Whether this is the default, `first_reach`.
+    pub fn is_first_reach(&self) -> bool {
+        *self == IdleTimer::FirstReach
+    }
 }
 
 /// Where a tray target's horizontal coordinates come from (`xy` of a target). Neither is in

@@ -34,7 +34,9 @@
 //!   weight*, while the arm model carries the plate's mass itself, so the target is
 //!   `λ_ee = u_lcs − m_ee g e_z` (the plate's own inertia is the OSC's, through M).
 //! - **Targets** (Table 5.1, 5.6.1): in sequence; a target counts as reached when the tray is
-//!   within `reach_radius` of it; the next is given once it has stayed there for its idle time.
+//!   within `reach_radius` of it; the next is given once its idle time has passed since the
+//!   tray first came within reach (`idle_timer = "first_reach"`, the reference
+//!   implementation's), or once the tray has stayed within reach for it (`"within_reach"`).
 //!   A target's `xy` (this project's, not the dissertation's) may take its x, y when it is
 //!   given: from where the tray and the plate are (`in_place`), or the plate's from the tray
 //!   target plus the plate's offset from the tray (`keep_offset`) (`Target::resolve`).
@@ -43,7 +45,7 @@ use super::controller::Controller;
 use super::osc::{build_objectives, osc_actuators, osc_sections, osc_settings};
 use super::tray_thread::{MpcThread, SolveResult, SolvedPlan};
 use super::{build_model, CoordinateMap, TaskError};
-use crate::config::{LoadedTask, TargetXy, TrayControllerConfig};
+use crate::config::{IdleTimer, LoadedTask, TargetXy, TrayControllerConfig};
 use crate::control::c3::tray::{TrayModel, NQ, NU, NX};
 use crate::control::c3::tray_mpc::TrayMpc;
 use crate::control::c3::Projection;
@@ -285,6 +287,36 @@ impl Target {
     }
 }
 
+/// The current target's idle time: when it started, and on which timer (`idle_timer`).
+#[derive(Debug, Clone, Copy)]
+struct IdleClock {
+    timer: IdleTimer,
+    /// When the idle time started; None while it has not.
+    since: Option<f64>,
+}
+
+impl IdleClock {
+    fn new(timer: IdleTimer) -> Self {
+        Self { timer, since: None }
+    }
+
+    /// Advances the clock to `t` with the tray `within` reach of the current target or not;
+    /// true once `idle` has passed (the next target is due).
+    fn due(&mut self, t: f64, within: bool, idle: f64) -> bool {
+        if within {
+            self.since.get_or_insert(t);
+        } else if self.timer == IdleTimer::WithinReach {
+            self.since = None;
+        }
+        self.since.is_some_and(|since| t - since >= idle)
+    }
+
+    /// A new target: its idle time has not started.
+    fn restart(&mut self) {
+        self.since = None;
+    }
+}
+
 /// Per-target record for the summary.
 #[derive(Debug, Clone)]
 struct TargetRecord {
@@ -336,7 +368,7 @@ pub struct TrayController {
     plan_dt: f64,
     targets: Vec<Target>,
     current: usize,
-    within_since: Option<f64>,
+    idle_clock: IdleClock,
     records: Vec<TargetRecord>,
     /// The MPC workspace's end-effector x and y ranges (m), for targets that keep the plate's
     /// offset from the tray.
@@ -595,10 +627,10 @@ pub fn build(
         plan_dt: c3g.dt,
         planner: Planner::Inline(Box::new(mpc)),
         solves_over_latency: 0,
+        idle_clock: IdleClock::new(tcfg.idle_timer),
         cfg: tcfg,
         targets,
         current: 0,
-        within_since: None,
         records: vec![TargetRecord::given(None); ntargets],
         ee_xy_bounds,
         started: false,
@@ -804,27 +836,23 @@ impl TrayController {
         let rec = &mut self.records[self.current];
         rec.min_distance = rec.min_distance.min(dist);
         let turned = self.cfg.reach_angle_deg.is_none_or(|a| angle <= a);
-        if dist <= self.cfg.reach_radius && turned {
-            if rec.reached_at.is_none() {
-                rec.reached_at = Some(t);
+        let within = dist <= self.cfg.reach_radius && turned;
+        if within && rec.reached_at.is_none() {
+            rec.reached_at = Some(t);
+        }
+        if self.idle_clock.due(t, within, tg.idle) && self.current + 1 < self.targets.len() {
+            self.current += 1;
+            self.idle_clock.restart();
+            self.records[self.current] = TargetRecord::given(Some(t));
+            let ee = self.ee_point.position(self.osc.data());
+            self.targets[self.current].resolve(p, &ee, &self.ee_xy_bounds);
+            // Neither call fails: build checked the target's length and solver index.
+            // The MPC's thread takes both with each solve.
+            if let Planner::Inline(mpc) = &mut self.planner {
+                let target = &self.targets[self.current];
+                let _ = mpc.set_target(target.x_des.clone());
+                let _ = mpc.select(target.solver);
             }
-            let since = *self.within_since.get_or_insert(t);
-            if t - since >= tg.idle && self.current + 1 < self.targets.len() {
-                self.current += 1;
-                self.within_since = None;
-                self.records[self.current] = TargetRecord::given(Some(t));
-                let ee = self.ee_point.position(self.osc.data());
-                self.targets[self.current].resolve(p, &ee, &self.ee_xy_bounds);
-                // Neither call fails: build checked the target's length and solver index.
-                // The MPC's thread takes both with each solve.
-                if let Planner::Inline(mpc) = &mut self.planner {
-                    let target = &self.targets[self.current];
-                    let _ = mpc.set_target(target.x_des.clone());
-                    let _ = mpc.select(target.solver);
-                }
-            }
-        } else {
-            self.within_since = None;
         }
     }
 
@@ -1174,6 +1202,31 @@ mod tests {
             solver: 0,
             xy,
         }
+    }
+
+    /// The idle time of Table 5.1 on both timers, for a tray that reaches its target at 1.0 s,
+    /// leaves its reach at 1.2 s and is back at 1.3 s (idle 0.5 s, 1 ms ticks): from the first
+    /// entry the next target is due at 1.5 s, outside the reach or not; within reach only
+    /// once it has stayed 0.5 s, from 1.3 s, so at 1.8 s. Never before the tray has come.
+    #[test]
+    fn the_idle_time_starts_at_the_first_reach_or_at_each_entry() {
+        let within = |t: f64| (1.0..1.2).contains(&t) || t >= 1.3;
+        let first_due = |timer: IdleTimer| {
+            let mut clock = IdleClock::new(timer);
+            (0..3000)
+                .map(|k| k as f64 * 1e-3)
+                .find(|&t| clock.due(t, within(t), 0.5))
+        };
+        let at = first_due(IdleTimer::FirstReach).expect("due");
+        assert!((at - 1.5).abs() < 1e-9, "first_reach: due at {at}");
+        let at = first_due(IdleTimer::WithinReach).expect("due");
+        assert!((at - 1.8).abs() < 1e-9, "within_reach: due at {at}");
+        // A tray that never comes: never due; and a new target starts a new idle time.
+        let mut clock = IdleClock::new(IdleTimer::FirstReach);
+        assert!(!(0..3000).any(|k| clock.due(k as f64 * 1e-3, false, 0.5)));
+        assert!(clock.due(3.0, true, 0.0));
+        clock.restart();
+        assert!(!clock.due(3.1, false, 0.0));
     }
 
     /// Each `xy` mode moves only the x, y it names, and the written z and orientation stay.
