@@ -922,9 +922,9 @@ fn tray_retrieve_over_memq_reads_the_tray_from_object_states() {
     // the tray 1.7-2.7 cm per frame at most (three runs); a view stuck at the start would be
     // 20 cm off in x, another object's or swapped coordinates tens of cm.
     let frames = ctl::log::read_messages(&log, "/objects").unwrap();
-    let xyz = |m: &ctl::log::LoggedMessage| -> Vec<f64> {
-        let p = m.value["position"].as_array().unwrap();
-        p[4..7].iter().map(|x| x.as_f64().unwrap()).collect()
+    let xyz = |m: &ctl::log::LoggedMessage| -> [f64; 3] {
+        let p = &m.value["position"];
+        std::array::from_fn(|k| p[4 + k].as_f64().unwrap())
     };
     let step = frames
         .windows(2)

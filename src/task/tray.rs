@@ -1136,7 +1136,7 @@ impl Controller for TrayController {
                 "targets_reached": reached,
                 "current_target": self.current,
                 "targets": self.records.iter().zip(&self.targets).map(|(r, tg)| serde_json::json!({
-                    "tray": [tg.x_des[7], tg.x_des[8], tg.x_des[9]],
+                    "tray": tg.tray().as_slice(),
                     "ee": [tg.x_des[0], tg.x_des[1], tg.x_des[2]],
                     "given_at": r.given_at,
                     "reached_at": r.reached_at,
