@@ -12,10 +12,15 @@
 //!   to global optimality without Gurobi by **branch-and-bound over its QP relaxations**. The
 //!   relaxation of b ∈ [0, 1] projected onto (λ_j, gap_j) is exactly {λ_j ≥ 0, gap_j ≥ 0,
 //!   λ_j + gap_j ≤ M} (eliminate b_j = gap_j / M), so a node fixes, per pair, λ_j = 0 (b_j = 1),
-//!   gap_j = 0 (b_j = 0) or leaves it relaxed; each node is a strictly convex QP (the dense
-//!   Goldfarb–Idnani solver of [`crate::control::qp`]) whose optimum bounds every leaf below it.
-//!   Depth-first, branching on the pair with the largest min(λ_j, gap_j); a node is pruned when
-//!   infeasible or not better than the incumbent. Warm start (Diss. 5.5.3): the previous
+//!   gap_j = 0 (b_j = 0) or leaves it relaxed; each node is a strictly convex QP whose optimum
+//!   bounds every leaf below it. Its Hessian 2U is diagonal, so it is solved by
+//!   [`crate::control::qp::DiagonalQp`] (Goldfarb–Idnani on δ itself, no factorisation): a
+//!   child only fixes a pair that is strictly inside both bounds at its parent's optimum, so it
+//!   continues from the parent's saved solver state and adds its new constraints (6x faster on
+//!   the tray problem than solving each node from scratch with the general solver, which the
+//!   enumeration reference below still uses). Depth-first, branching on the pair with the
+//!   largest min(λ_j, gap_j); a node is pruned when infeasible or not better than the
+//!   incumbent. Warm start (Diss. 5.5.3): the previous
 //!   solve's mode at the same (ADMM iteration, knot), shifted in time, chooses which child is
 //!   explored first, so the first incumbent follows it (trying it as a separate fixed-mode QP
 //!   first cost one more QP per projection and pruned nothing on the cartpole). The result is
@@ -35,8 +40,11 @@
 
 use super::lcs::LcsKnot;
 use super::C3Error;
-use crate::control::qp::{DenseQp, QpSettings, QpSolver, QpStatus};
+use crate::control::qp::{
+    DenseQp, DiagonalQp, DiagonalQpState, DiagonalStatus, QpSettings, QpSolver, QpStatus,
+};
 use nalgebra::{DMatrix, DVector};
+use std::rc::Rc;
 
 /// Bound on every variable of the MIQP (c3.md §2.3, `kVariableBounds`).
 pub const MIQP_VARIABLE_BOUND: f64 = 1e4;
@@ -103,6 +111,8 @@ pub(crate) fn regularised(w: &[f64]) -> Vec<f64> {
 pub struct KnotProjector {
     qp: DenseQp,
     solver: QpSolver,
+    /// The MIQP's node QPs (resumed from the parent node's state).
+    node: DiagonalQp,
     /// Previous solve's mode per ADMM iteration (MIQP warm start).
     pub(crate) modes: Vec<Option<Vec<bool>>>,
 }
@@ -117,11 +127,13 @@ impl KnotProjector {
         Self {
             qp: DenseQp::new(0, 0, 0),
             solver: QpSolver::new(settings).expect("default QP settings are valid"),
+            node: DiagonalQp::new(),
             modes: Vec::new(),
         }
     }
 
-    /// Fills the MIQP node QP's cost and rows (bounds set per node by [`Self::set_node`]).
+    /// Fills the MIQP node QP's cost and rows (bounds set per node by [`Self::set_node`]): the
+    /// generic QP solver's problem, used by the enumeration reference.
     fn setup_miqp(&mut self, knot: &LcsKnot, w: &[f64], zw: &DVector<f64>) {
         let (n, m, k) = knot.dims();
         let nz = n + m + k;
@@ -142,25 +154,7 @@ impl KnotProjector {
         }
         let mut a = qp.A_in_mut();
         a.fill(0.0);
-        for j in 0..m {
-            a[(j, n + j)] = 1.0;
-            for c in 0..n {
-                a[(m + j, c)] = knot.E[(j, c)];
-                a[(2 * m + j, c)] = knot.E[(j, c)];
-            }
-            for c in 0..m {
-                a[(m + j, n + c)] = knot.F[(j, c)];
-                a[(2 * m + j, n + c)] = knot.F[(j, c)];
-            }
-            a[(2 * m + j, n + j)] += 1.0;
-            for c in 0..k {
-                a[(m + j, n + m + c)] = knot.H[(j, c)];
-                a[(2 * m + j, n + m + c)] = knot.H[(j, c)];
-            }
-        }
-        for v in 0..nz {
-            a[(3 * m + v, v)] = 1.0;
-        }
+        miqp_rows(knot, |r, c, v| a[(r, c)] += v);
         for v in 0..nz {
             qp.l_mut()[3 * m + v] = -MIQP_VARIABLE_BOUND;
             qp.u_mut()[3 * m + v] = MIQP_VARIABLE_BOUND;
@@ -170,26 +164,32 @@ impl KnotProjector {
     /// Row bounds of a node.
     fn set_node(&mut self, c: &DVector<f64>, big_m: f64, pairs: &[Pair]) {
         let m = pairs.len();
-        let mut lo = vec![0.0; 3 * m];
-        let mut hi = vec![0.0; 3 * m];
-        let (l, u) = (&mut lo, &mut hi);
-        for (j, p) in pairs.iter().enumerate() {
-            let cj = c[j];
-            // λ_j row, gap row (A_in·δ = gap − c), sum row.
-            let (lam, gap, sum) = match p {
-                Pair::Relaxed => ((0.0, big_m), (0.0, big_m), big_m),
-                Pair::LambdaZero => ((0.0, 0.0), (0.0, big_m), f64::INFINITY),
-                Pair::GapZero => ((0.0, big_m), (0.0, 0.0), f64::INFINITY),
-            };
-            l[j] = lam.0;
-            u[j] = lam.1;
-            l[m + j] = gap.0 - cj;
-            u[m + j] = gap.1 - cj;
-            l[2 * m + j] = f64::NEG_INFINITY;
-            u[2 * m + j] = sum - cj;
-        }
+        let (mut lo, mut hi) = (vec![0.0; 3 * m], vec![0.0; 3 * m]);
+        node_bounds(c, big_m, pairs, |r, l, u| (lo[r], hi[r]) = (l, u));
         self.qp.l_mut().rows_mut(0, 3 * m).copy_from_slice(&lo);
         self.qp.u_mut().rows_mut(0, 3 * m).copy_from_slice(&hi);
+    }
+
+    /// The same node QP for the branch-and-bound's [`DiagonalQp`] (its Hessian 2U is
+    /// diagonal); bounds per node by [`Self::set_node_diagonal`].
+    fn setup_miqp_diagonal(&mut self, knot: &LcsKnot, w: &[f64], zw: &DVector<f64>) {
+        let (n, m, k) = knot.dims();
+        let nz = n + m + k;
+        let h: Vec<f64> = w.iter().map(|&wj| 2.0 * wj).collect();
+        let g: Vec<f64> = (0..nz).map(|j| -2.0 * w[j] * zw[j]).collect();
+        self.node.reset(&h, &g, 3 * m + nz);
+        let c = self.node.c_mut();
+        miqp_rows(knot, |r, col, v| c[r * nz + col] += v);
+        for v in 0..nz {
+            self.node
+                .set_bounds(3 * m + v, -MIQP_VARIABLE_BOUND, MIQP_VARIABLE_BOUND);
+        }
+    }
+
+    /// Row bounds of a node of the [`DiagonalQp`].
+    fn set_node_diagonal(&mut self, c: &DVector<f64>, big_m: f64, pairs: &[Pair]) {
+        let node = &mut self.node;
+        node_bounds(c, big_m, pairs, |r, l, u| node.set_bounds(r, l, u));
     }
 
     /// Solves the current node: Some((δ, weighted distance)) if solved.
@@ -216,18 +216,30 @@ impl KnotProjector {
     ) -> Result<MiqpResult, C3Error> {
         let (n, m, _) = knot.dims();
         let w = regularised(weights);
-        self.setup_miqp(knot, &w, zw);
+        self.setup_miqp_diagonal(knot, &w, zw);
         let mut nodes = 0;
         let mut best: Option<(DVector<f64>, f64)> = None;
         let scale = zw.amax().max(1.0);
         let tol = 1e-9 * scale;
-        let mut stack = vec![vec![Pair::Relaxed; m]];
-        while let Some(pairs) = stack.pop() {
-            self.set_node(&knot.c, big_m, &pairs);
+        // Each node carries its parent's solver state: the child only tightens bounds of
+        // rows inactive there, so its solve continues from the parent's optimum.
+        let mut stack: Vec<(Vec<Pair>, Option<Rc<DiagonalQpState>>)> =
+            vec![(vec![Pair::Relaxed; m], None)];
+        while let Some((pairs, parent)) = stack.pop() {
+            self.set_node_diagonal(&knot.c, big_m, &pairs);
             nodes += 1;
-            let Some((d, obj)) = self.solve_node(&w, zw) else {
-                continue;
+            let status = match &parent {
+                Some(state) => {
+                    self.node.restore(state);
+                    self.node.resume()
+                }
+                None => self.node.solve(),
             };
+            if status != DiagonalStatus::Solved {
+                continue;
+            }
+            let d = DVector::from_column_slice(self.node.x());
+            let obj: f64 = (0..d.len()).map(|j| w[j] * (d[j] - zw[j]).powi(2)).sum();
             if let Some((_, b)) = &best {
                 if obj >= *b - 1e-12 * b.abs().max(1e-300) {
                     continue;
@@ -252,10 +264,11 @@ impl KnotProjector {
             match worst {
                 None => best = Some((d, obj)),
                 Some((j, _)) => {
-                    let mut a = pairs.clone();
-                    let mut b = pairs;
-                    a[j] = Pair::LambdaZero;
-                    b[j] = Pair::GapZero;
+                    let state = Some(Rc::new(self.node.save()));
+                    let mut a = (pairs.clone(), state.clone());
+                    let mut b = (pairs, state);
+                    a.0[j] = Pair::LambdaZero;
+                    b.0[j] = Pair::GapZero;
                     // Explore first the side the warm mode (else the smaller value) suggests.
                     let lambda_first = match warm {
                         Some(mo) if mo.len() == m => mo[j],
@@ -355,6 +368,50 @@ impl KnotProjector {
             )));
         }
         Ok(sol.x.clone())
+    }
+}
+
+/// The rows of the MIQP node QP (c3.md §2.3) as `add(row, column, value)` for δ = [x; λ; u]:
+/// rows 0..m are λ_j, m..2m the gaps E x + F λ + H u (without c), 2m..3m λ_j + gap_j, then one
+/// row per variable (its ±[`MIQP_VARIABLE_BOUND`] bound).
+fn miqp_rows(knot: &LcsKnot, mut add: impl FnMut(usize, usize, f64)) {
+    let (n, m, k) = knot.dims();
+    for j in 0..m {
+        add(j, n + j, 1.0);
+        for c in 0..n {
+            add(m + j, c, knot.E[(j, c)]);
+            add(2 * m + j, c, knot.E[(j, c)]);
+        }
+        for c in 0..m {
+            add(m + j, n + c, knot.F[(j, c)]);
+            add(2 * m + j, n + c, knot.F[(j, c)]);
+        }
+        add(2 * m + j, n + j, 1.0);
+        for c in 0..k {
+            add(m + j, n + m + c, knot.H[(j, c)]);
+            add(2 * m + j, n + m + c, knot.H[(j, c)]);
+        }
+    }
+    for v in 0..n + m + k {
+        add(3 * m + v, v, 1.0);
+    }
+}
+
+/// The bounds of a node's first 3m rows ([`miqp_rows`]) as `set(row, lo, hi)`: per pair, a
+/// relaxed pair has 0 ≤ λ_j, gap_j ≤ M and λ_j + gap_j ≤ M (the relaxation of b_j ∈ [0, 1]),
+/// a fixed one λ_j = 0 or gap_j = 0 (the gap rows are offset by −c).
+fn node_bounds(c: &DVector<f64>, big_m: f64, pairs: &[Pair], mut set: impl FnMut(usize, f64, f64)) {
+    let m = pairs.len();
+    for (j, p) in pairs.iter().enumerate() {
+        let cj = c[j];
+        let (lam, gap, sum) = match p {
+            Pair::Relaxed => ((0.0, big_m), (0.0, big_m), big_m),
+            Pair::LambdaZero => ((0.0, 0.0), (0.0, big_m), f64::INFINITY),
+            Pair::GapZero => ((0.0, big_m), (0.0, 0.0), f64::INFINITY),
+        };
+        set(j, lam.0, lam.1);
+        set(m + j, gap.0 - cj, gap.1 - cj);
+        set(2 * m + j, f64::NEG_INFINITY, sum - cj);
     }
 }
 

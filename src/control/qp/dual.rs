@@ -54,7 +54,7 @@ pub(super) enum DualOutcome {
 }
 
 /// Workspace and result of the dual method.
-#[derive(Debug, Default)]
+#[derive(Clone, Debug, Default)]
 pub(super) struct DualActiveSet {
     nz: usize,
     J: Vec<f64>,
@@ -91,26 +91,7 @@ impl DualActiveSet {
         max_iterations: usize,
     ) -> DualOutcome {
         let nz = qp.nz;
-        let m = qp.lo.len();
-        self.nz = nz;
-        self.iterations = 0;
-        self.warm_kept = 0;
-        self.active.clear();
-        self.mult.clear();
-        resize(&mut self.J, nz * nz);
-        resize(&mut self.R, nz * nz);
-        for v in [
-            &mut self.d,
-            &mut self.dz,
-            &mut self.r,
-            &mut self.t,
-            &mut self.w,
-            &mut self.rhs,
-        ] {
-            resize(v, nz);
-        }
-        self.is_active.clear();
-        self.is_active.resize(m, false);
+        self.clear(nz, qp.lo.len());
 
         // H = L·Lᵀ, J = L⁻ᵀ (upper triangular)
         let max_diag = (0..nz).map(|i| qp.H[i + i * nz]).fold(0.0, f64::max);
@@ -130,8 +111,74 @@ impl DualActiveSet {
 
         // warm start (or none): the minimiser over a dual-feasible active set
         self.warm_start(&qp, warm);
+        self.iterate(&qp, max_iterations)
+    }
 
-        // GI main loop
+    /// Empty active set and workspace for `nz` variables and `m` rows.
+    fn clear(&mut self, nz: usize, m: usize) {
+        self.nz = nz;
+        self.iterations = 0;
+        self.warm_kept = 0;
+        self.active.clear();
+        self.mult.clear();
+        resize(&mut self.J, nz * nz);
+        resize(&mut self.R, nz * nz);
+        for v in [
+            &mut self.d,
+            &mut self.dz,
+            &mut self.r,
+            &mut self.t,
+            &mut self.w,
+            &mut self.rhs,
+        ] {
+            resize(v, nz);
+        }
+        self.is_active.clear();
+        self.is_active.resize(m, false);
+    }
+
+    /// Starts at the unconstrained minimiser of a QP whose Hessian is the diagonal `h` (all
+    /// entries > 0; `qp.H` is not read): J = diag(1/√hᵢ), no Cholesky factorisation. Then
+    /// [`Self::iterate`] solves it. False if an entry of `h` is not positive.
+    pub(super) fn start_diagonal(&mut self, qp: &ReducedQp<'_>, h: &[f64]) -> bool {
+        let nz = qp.nz;
+        self.clear(nz, qp.lo.len());
+        if !h.iter().all(|&v| v > 0.0 && v.is_finite()) || h.len() != nz {
+            return false;
+        }
+        self.J.fill(0.0);
+        for (i, &v) in h.iter().enumerate() {
+            self.J[i + i * nz] = 1.0 / v.sqrt();
+        }
+        self.equality_minimiser(qp);
+        true
+    }
+
+    /// True when every active constraint holds with equality (within 10× its row's
+    /// tolerance) at the current point for `qp`'s bounds: the state is then still GI's
+    /// invariant for `qp` (its point optimal for its active set, multipliers ≥ 0) and
+    /// [`Self::iterate`] may continue from it after bounds of inactive rows changed.
+    pub(super) fn state_holds(&self, qp: &ReducedQp<'_>) -> bool {
+        let nz = self.nz;
+        if qp.nz != nz || self.is_active.len() != qp.lo.len() {
+            return false;
+        }
+        self.active
+            .iter()
+            .all(|&(k, side)| match side_data(qp, k, side) {
+                Some((sign, b)) => {
+                    let v = sign * dot(&qp.C[k * nz..(k + 1) * nz], &self.w) - b;
+                    v.abs() <= 10.0 * qp.tol[k]
+                }
+                None => false,
+            })
+    }
+
+    /// The GI main loop from the current state (a dual-feasible active set and its
+    /// minimiser), until no row is violated. `iterations` counts on from its current value.
+    pub(super) fn iterate(&mut self, qp: &ReducedQp<'_>, max_iterations: usize) -> DualOutcome {
+        let nz = qp.nz;
+        let m = qp.lo.len();
         loop {
             // step 1: the most violated constraint
             let mut best: Option<(usize, Bound)> = None;
@@ -155,7 +202,7 @@ impl DualActiveSet {
             let Some((p, side)) = best else {
                 return DualOutcome::Solved;
             };
-            let Some((sign, b)) = side_data(&qp, p, side) else {
+            let Some((sign, b)) = side_data(qp, p, side) else {
                 return DualOutcome::Breakdown;
             };
             let cp = &qp.C[p * nz..(p + 1) * nz];

@@ -102,6 +102,7 @@
 )]
 
 mod dense;
+mod diagonal;
 mod dual;
 mod elimination;
 mod problem;
@@ -113,6 +114,7 @@ mod solver;
 #[cfg(test)]
 mod tests;
 
+pub use diagonal::{DiagonalQp, DiagonalQpState, DiagonalStatus};
 pub use problem::DenseQp;
 pub use reference::{solve_reference, solve_reference_with, ReferenceSettings};
 pub use settings::QpSettings;

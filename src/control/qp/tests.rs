@@ -482,3 +482,141 @@ fn problem_shapes_are_checked() {
         Err(QpError::NotAnEquality { row: 1, .. })
     ));
 }
+
+/// A random feasible diagonal-Hessian QP for [`DiagonalQp`]: h > 0, dense C (m × n) with
+/// bounds around C·x₀ for a random x₀ (two-sided, one-sided, equalities and free rows), and
+/// a cost pulling away from x₀. Returns the [`DiagonalQp`], the same problem as a
+/// [`DenseQp`] and x₀.
+fn random_diagonal(rng: &mut ChaCha8Rng, n: usize, m: usize) -> (DiagonalQp, DenseQp, Vec<f64>) {
+    let h: Vec<f64> = (0..n).map(|_| rng.random_range(0.05..20.0)).collect();
+    let g: Vec<f64> = (0..n).map(|_| rng.random_range(-30.0..30.0)).collect();
+    let x0: Vec<f64> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut d = DiagonalQp::new();
+    d.reset(&h, &g, m);
+    let mut qp = DenseQp::new(n, 0, m);
+    for i in 0..n {
+        qp.P_mut()[(i, i)] = h[i];
+        qp.q_mut()[i] = g[i];
+    }
+    for k in 0..m {
+        let mut v = 0.0;
+        for (j, x0j) in x0.iter().enumerate() {
+            let a = rng.random_range(-1.0..1.0);
+            d.c_mut()[k * n + j] = a;
+            qp.A_in_mut()[(k, j)] = a;
+            v += a * x0j;
+        }
+        let (lo, hi) = match rng.random_range(0..6) {
+            0 => (v, v),
+            1 => (f64::NEG_INFINITY, v + rng.random_range(0.0..0.5)),
+            2 => (v - rng.random_range(0.0..0.5), f64::INFINITY),
+            3 => (f64::NEG_INFINITY, f64::INFINITY),
+            _ => (
+                v - rng.random_range(0.0..0.5),
+                v + rng.random_range(0.0..0.5),
+            ),
+        };
+        d.set_bounds(k, lo, hi);
+        qp.l_mut()[k] = lo;
+        qp.u_mut()[k] = hi;
+    }
+    (d, qp, x0)
+}
+
+fn general_solve(qp: &DenseQp) -> DVector<f64> {
+    let mut s = QpSolver::new(QpSettings {
+        warm_start: false,
+        ..QpSettings::default()
+    })
+    .unwrap();
+    let sol = s.solve(qp);
+    assert_eq!(sol.status, QpStatus::Solved, "{:?}", sol.reason);
+    sol.x.clone()
+}
+
+fn assert_close(d: &DiagonalQp, x: &DVector<f64>, what: &str) {
+    let e = rel(&DVector::from_column_slice(d.x()), x);
+    assert!(e < 1e-7, "{what}: {e:.1e} from the general solver");
+}
+
+#[test]
+fn diagonal_qp_matches_the_general_solver_and_resumes_after_tightening() {
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut resumed_warm = 0;
+    for trial in 0..200 {
+        let (n, m) = (2 + trial % 9, 1 + trial % 13);
+        let (mut d, mut qp, x0) = random_diagonal(&mut rng, n, m);
+        assert_eq!(d.solve(), DiagonalStatus::Solved, "trial {trial}");
+        assert_close(&d, &general_solve(&qp), &format!("trial {trial} cold"));
+        let parent = d.save();
+        let x = DVector::from_column_slice(d.x());
+        // Two children, as in a branch-and-bound: each fixes a different inactive row at
+        // x₀'s value (so the child stays feasible), from the parent's saved state.
+        let ax = qp.A_in() * &x;
+        let inactive: Vec<usize> = (0..m)
+            .filter(|&k| ax[k] > qp.l()[k] + 1e-6 && ax[k] < qp.u()[k] - 1e-6)
+            .collect();
+        for &k in inactive.iter().take(2) {
+            d.restore(&parent);
+            let (lo, hi) = (qp.l()[k], qp.u()[k]);
+            let v: f64 = (0..n).map(|j| qp.A_in()[(k, j)] * x0[j]).sum();
+            d.set_bounds(k, v, v);
+            qp.l_mut()[k] = v;
+            qp.u_mut()[k] = v;
+            assert_eq!(d.resume(), DiagonalStatus::Solved, "trial {trial} row {k}");
+            assert_close(&d, &general_solve(&qp), &format!("trial {trial} child {k}"));
+            resumed_warm += 1;
+            d.set_bounds(k, lo, hi);
+            qp.l_mut()[k] = lo;
+            qp.u_mut()[k] = hi;
+        }
+        // Moving the bound of an active row invalidates the saved state: resume notices it
+        // and solves from scratch.
+        let active: Vec<usize> = (0..m)
+            .filter(|&k| {
+                qp.l()[k] != qp.u()[k]
+                    && ((ax[k] - qp.l()[k]).abs() < 1e-9 || (ax[k] - qp.u()[k]).abs() < 1e-9)
+            })
+            .collect();
+        if let Some(&k) = active.first() {
+            d.restore(&parent);
+            let (lo, hi) = (qp.l()[k] - 0.3, qp.u()[k] + 0.3);
+            d.set_bounds(k, lo, hi);
+            qp.l_mut()[k] = lo;
+            qp.u_mut()[k] = hi;
+            assert_eq!(d.resume(), DiagonalStatus::Solved, "trial {trial}");
+            assert_close(
+                &d,
+                &general_solve(&qp),
+                &format!("trial {trial} loosened {k}"),
+            );
+        }
+    }
+    assert!(
+        resumed_warm > 100,
+        "too few children resumed ({resumed_warm})"
+    );
+}
+
+#[test]
+fn diagonal_qp_reports_infeasible_rows_and_a_bad_hessian() {
+    let mut d = DiagonalQp::new();
+    d.reset(&[1.0, 2.0], &[0.5, -1.0], 2);
+    // Two copies of x₀ + x₁, fixed at different values.
+    d.c_mut().copy_from_slice(&[1.0, 1.0, 1.0, 1.0]);
+    d.set_bounds(0, 1.0, 1.0);
+    assert_eq!(d.solve(), DiagonalStatus::Solved);
+    let state = d.save();
+    d.set_bounds(1, 2.0, 2.0);
+    assert_eq!(d.resume(), DiagonalStatus::Infeasible);
+    d.restore(&state);
+    d.set_bounds(1, 1.0, f64::INFINITY);
+    assert_eq!(d.resume(), DiagonalStatus::Solved);
+    assert!((d.x()[0] + d.x()[1] - 1.0).abs() < 1e-12);
+    d.set_bounds(1, 3.0, 2.0);
+    assert_eq!(d.solve(), DiagonalStatus::Infeasible, "crossed bounds");
+    d.reset(&[1.0, 0.0], &[0.0, 0.0], 0);
+    assert_eq!(d.solve(), DiagonalStatus::Failed, "h must be positive");
+    d.reset(&[1.0, f64::NAN], &[0.0, 0.0], 0);
+    assert_eq!(d.solve(), DiagonalStatus::Failed, "h must be finite");
+}

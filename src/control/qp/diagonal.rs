@@ -1,0 +1,202 @@
+//! QPs with a diagonal Hessian whose solve can be saved and resumed: the node problems of a
+//! branch-and-bound (the exact MIQP projection of C3, Diss. 5.5.1, c3.md §2.3).
+//!
+//!   minimise ½ Σᵢ hᵢwᵢ² + gᵀw  subject to  loₖ ≤ cₖᵀw ≤ hiₖ  (k = 0..m),  hᵢ > 0,
+//!
+//! with C dense (m × n, row-major) and a row with loₖ = hiₖ an equality. Solved by the
+//! Goldfarb–Idnani dual method of [`super::dual`] on the variables themselves (no equality
+//! elimination): with H diagonal, J = H^(-1/2) needs no factorisation.
+//!
+//! A child node of a branch-and-bound only tightens bounds of rows that are inactive at its
+//! parent's optimum, so the parent's optimum (its active set, multipliers and factors) is a
+//! dual-feasible start for the child: [`DiagonalQp::save`] keeps it, [`DiagonalQp::restore`]
+//! brings it back and [`DiagonalQp::resume`] continues GI's iteration from there, which
+//! adds the child's new constraints instead of solving it from scratch. `resume` checks that
+//! every active constraint still holds with equality under the current bounds and solves
+//! from the unconstrained minimiser otherwise, so it is correct for any bound change.
+
+use super::dual::{DualActiveSet, DualOutcome, ReducedQp};
+
+/// How a [`DiagonalQp`] solve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DiagonalStatus {
+    /// Optimal: [`DiagonalQp::x`] is the minimiser.
+    Solved,
+    /// The rows cannot all be satisfied (GI step 2c), or a row's bounds cross.
+    Infeasible,
+    /// No answer: a Hessian entry is not positive and finite, the iteration limit was hit,
+    /// or the factors broke down numerically.
+    Failed,
+}
+
+/// A saved solver state (see the [module documentation](self)).
+#[derive(Clone, Debug)]
+pub struct DiagonalQpState {
+    dual: DualActiveSet,
+}
+
+/// The problem data, workspace and solver state (see the [module documentation](self)).
+#[derive(Clone, Debug)]
+pub struct DiagonalQp {
+    n: usize,
+    h: Vec<f64>,
+    g: Vec<f64>,
+    c: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    tol: Vec<f64>,
+    dual: DualActiveSet,
+    /// Row tolerance ε_a + ε_r·min(|lo|, |hi|) (as [`super::QpSettings`]'s defaults).
+    eps_abs: f64,
+    eps_rel: f64,
+    max_iterations: usize,
+}
+
+impl Default for DiagonalQp {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl DiagonalQp {
+    /// An empty problem; [`Self::reset`] gives it its size and cost.
+    pub fn new() -> Self {
+        let s = super::QpSettings::default();
+        Self {
+            n: 0,
+            h: Vec::new(),
+            g: Vec::new(),
+            c: Vec::new(),
+            lo: Vec::new(),
+            hi: Vec::new(),
+            tol: Vec::new(),
+            dual: DualActiveSet::default(),
+            eps_abs: s.eps_abs,
+            eps_rel: s.eps_rel,
+            max_iterations: s.max_iterations,
+        }
+    }
+
+    /// A new problem: cost ½ Σ hᵢwᵢ² + gᵀw, `m` rows of C set to zero and free bounds.
+    pub fn reset(&mut self, h: &[f64], g: &[f64], m: usize) {
+        assert_eq!(h.len(), g.len(), "h and g differ in length");
+        self.n = h.len();
+        self.h.clear();
+        self.h.extend_from_slice(h);
+        self.g.clear();
+        self.g.extend_from_slice(g);
+        self.c.clear();
+        self.c.resize(m * self.n, 0.0);
+        self.lo.clear();
+        self.lo.resize(m, f64::NEG_INFINITY);
+        self.hi.clear();
+        self.hi.resize(m, f64::INFINITY);
+        self.tol.clear();
+        self.tol.resize(m, self.eps_abs);
+    }
+
+    /// C, row-major (m × n).
+    pub fn c_mut(&mut self) -> &mut [f64] {
+        &mut self.c
+    }
+
+    /// Bounds of row `k` (±∞ for a free side; `lo = hi` makes it an equality).
+    pub fn set_bounds(&mut self, k: usize, lo: f64, hi: f64) {
+        self.lo[k] = lo;
+        self.hi[k] = hi;
+        let scale = lo.abs().min(hi.abs());
+        self.tol[k] = self.eps_abs + self.eps_rel * if scale.is_finite() { scale } else { 0.0 };
+    }
+
+    /// Solves from the unconstrained minimiser.
+    pub fn solve(&mut self) -> DiagonalStatus {
+        if let Some(s) = self.crossed() {
+            return s;
+        }
+        let qp = reduced(self.n, &self.g, &self.c, &self.lo, &self.hi, &self.tol);
+        if !self.dual.start_diagonal(&qp, &self.h) {
+            return DiagonalStatus::Failed;
+        }
+        status(self.dual.iterate(&qp, self.max_iterations))
+    }
+
+    /// Continues from the current state (e.g. a [`Self::restore`]d parent's optimum after
+    /// [`Self::set_bounds`] tightened inactive rows); solves from scratch when the state does
+    /// not hold for the current bounds.
+    pub fn resume(&mut self) -> DiagonalStatus {
+        if let Some(s) = self.crossed() {
+            return s;
+        }
+        let qp = reduced(self.n, &self.g, &self.c, &self.lo, &self.hi, &self.tol);
+        if !self.dual.state_holds(&qp) {
+            return self.solve();
+        }
+        self.dual.iterations = 0;
+        match status(self.dual.iterate(&qp, self.max_iterations)) {
+            DiagonalStatus::Failed => self.solve(),
+            s => s,
+        }
+    }
+
+    /// The current solver state.
+    pub fn save(&self) -> DiagonalQpState {
+        DiagonalQpState {
+            dual: self.dual.clone(),
+        }
+    }
+
+    /// Brings back a saved state (of this problem, possibly with other bounds).
+    pub fn restore(&mut self, state: &DiagonalQpState) {
+        self.dual.clone_from(&state.dual);
+    }
+
+    /// The minimiser of the last solve that ended [`DiagonalStatus::Solved`].
+    pub fn x(&self) -> &[f64] {
+        &self.dual.w
+    }
+
+    /// Active-set changes of the last solve or resume.
+    pub fn iterations(&self) -> usize {
+        self.dual.iterations
+    }
+
+    /// Infeasible if some row's bounds cross (or are NaN).
+    fn crossed(&self) -> Option<DiagonalStatus> {
+        let bad = self
+            .lo
+            .iter()
+            .zip(&self.hi)
+            .zip(&self.tol)
+            .any(|((&l, &h), &t)| !(l <= h + t) || l == f64::INFINITY || h == f64::NEG_INFINITY);
+        bad.then_some(DiagonalStatus::Infeasible)
+    }
+}
+
+fn reduced<'a>(
+    n: usize,
+    g: &'a [f64],
+    c: &'a [f64],
+    lo: &'a [f64],
+    hi: &'a [f64],
+    tol: &'a [f64],
+) -> ReducedQp<'a> {
+    ReducedQp {
+        nz: n,
+        H: &mut [],
+        g,
+        C: c,
+        lo,
+        hi,
+        tol,
+    }
+}
+
+fn status(o: DualOutcome) -> DiagonalStatus {
+    match o {
+        DualOutcome::Solved => DiagonalStatus::Solved,
+        DualOutcome::Infeasible(_) => DiagonalStatus::Infeasible,
+        DualOutcome::MaxIterations | DualOutcome::NotPositiveDefinite | DualOutcome::Breakdown => {
+            DiagonalStatus::Failed
+        }
+    }
+}
