@@ -221,6 +221,20 @@ impl KnotProjector {
         let mut best: Option<(DVector<f64>, f64)> = None;
         let scale = zw.amax().max(1.0);
         let tol = 1e-9 * scale;
+        // Branching score (below): the weighted squared distance from the relaxed optimum to
+        // the nearer side of a pair, λ_j = 0 (U_λj λ_j²) or gap_j = 0 (gap_j² / ‖r_j‖²_{U⁻¹}, r_j
+        // the gap row [E F H]_j), which estimates how much the cheaper child's bound rises.
+        let gap_metric: Vec<f64> = (0..m)
+            .map(|j| {
+                let e = (0..n).map(|c| knot.E[(j, c)].powi(2) / w[c]);
+                let f = (0..m).map(|c| knot.F[(j, c)].powi(2) / w[n + c]);
+                let h = (0..w.len() - n - m).map(|c| knot.H[(j, c)].powi(2) / w[n + m + c]);
+                e.chain(f).chain(h).sum::<f64>().max(1e-300)
+            })
+            .collect();
+        let sides = |d: &DVector<f64>, gap: &DVector<f64>, j: usize| {
+            (w[n + j] * d[n + j].powi(2), gap[j].powi(2) / gap_metric[j])
+        };
         // Each node carries its parent's solver state: the child only tightens bounds of
         // rows inactive there, so its solve continues from the parent's optimum.
         let mut stack: Vec<(Vec<Pair>, Option<Rc<DiagonalQpState>>)> =
@@ -250,15 +264,18 @@ impl KnotProjector {
                 &d.rows(n, m).into_owned(),
                 &d.rows(n + m, d.len() - n - m).into_owned(),
             );
-            // Branch on the most violated relaxed pair.
+            // Branch on the relaxed pair whose nearer side is farthest (the score above).
             let mut worst: Option<(usize, f64)> = None;
             for j in 0..m {
                 if pairs[j] != Pair::Relaxed {
                     continue;
                 }
-                let v = d[n + j].min(gap[j]);
-                if v > tol && worst.is_none_or(|(_, wv)| v > wv) {
-                    worst = Some((j, v));
+                if d[n + j].min(gap[j]) > tol {
+                    let (to_lambda, to_gap) = sides(&d, &gap, j);
+                    let score = to_lambda.min(to_gap);
+                    if worst.is_none_or(|(_, wv)| score > wv) {
+                        worst = Some((j, score));
+                    }
                 }
             }
             match worst {
@@ -269,10 +286,13 @@ impl KnotProjector {
                     let mut b = (pairs, state);
                     a.0[j] = Pair::LambdaZero;
                     b.0[j] = Pair::GapZero;
-                    // Explore first the side the warm mode (else the smaller value) suggests.
+                    // Explore first the side the warm mode (else the nearer side) suggests.
                     let lambda_first = match warm {
                         Some(mo) if mo.len() == m => mo[j],
-                        _ => d[n + j] <= gap[j],
+                        _ => {
+                            let (to_lambda, to_gap) = sides(&d, &gap, j);
+                            to_lambda <= to_gap
+                        }
                     };
                     if lambda_first {
                         stack.push(b);
