@@ -16,11 +16,13 @@
 //!   bounds every leaf below it. Its Hessian 2U is diagonal, so it is solved by
 //!   [`crate::control::qp::DiagonalQp`] (Goldfarb–Idnani on δ itself, no factorisation): a
 //!   child only fixes a pair that is strictly inside both bounds at its parent's optimum, so it
-//!   continues from the parent's saved solver state and adds its new constraints (6x faster on
-//!   the tray problem than solving each node from scratch with the general solver, which the
-//!   enumeration reference below still uses). Depth-first, branching on the pair with the
-//!   largest min(λ_j, gap_j); a node is pruned when infeasible or not better than the
-//!   incumbent. Warm start (Diss. 5.5.3): the previous
+//!   continues from the parent's saved solver state and adds its new constraints (the tray
+//!   bench's projections take 5-7x less time than solving each node from scratch with the
+//!   general solver, which the enumeration reference below still uses). Depth-first,
+//!   branching on the relaxed pair whose nearer side (λ_j = 0 or gap_j = 0) is farthest from
+//!   the node's optimum in U's metric (unweighted min(λ_j, gap_j) compares newtons with m/s:
+//!   one closed-loop tray solve needed 5934 nodes with it, 522 at most with this rule); a node
+//!   is pruned when infeasible or not better than the incumbent. Warm start (Diss. 5.5.3): the previous
 //!   solve's mode at the same (ADMM iteration, knot), shifted in time, chooses which child is
 //!   explored first, so the first incumbent follows it (trying it as a separate fixed-mode QP
 //!   first cost one more QP per projection and pruned nothing on the cartpole). The result is

@@ -29,13 +29,15 @@ pub enum DiagonalStatus {
     Failed,
 }
 
-/// A saved solver state (see the [module documentation](self)).
+/// A saved solver state of a [`DiagonalQp`] ([`DiagonalQp::save`], [`DiagonalQp::restore`]).
 #[derive(Clone, Debug)]
 pub struct DiagonalQpState {
     dual: DualActiveSet,
 }
 
-/// The problem data, workspace and solver state (see the [module documentation](self)).
+/// minimise ½ Σᵢ hᵢwᵢ² + gᵀw subject to loₖ ≤ cₖᵀw ≤ hiₖ (hᵢ > 0), solved by Goldfarb–Idnani
+/// on w itself, with a solver state that can be saved and resumed after bounds change (the
+/// node QPs of a branch-and-bound; the rules are in `src/control/qp/diagonal.rs`).
 #[derive(Clone, Debug)]
 pub struct DiagonalQp {
     n: usize,
