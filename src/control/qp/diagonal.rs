@@ -17,6 +17,23 @@
 
 use super::dual::{DualActiveSet, DualOutcome, ReducedQp};
 
+/// The problem as the dual method's view of it, borrowing the data fields only (so the
+/// solver state stays free to change).
+macro_rules! reduced {
+    ($p:expr) => {
+        ReducedQp {
+            nz: $p.n,
+            H: &mut [],
+            g: &$p.g,
+            C: &$p.c,
+            lo: &$p.lo,
+            hi: &$p.hi,
+            tol: &$p.tol,
+            unit: &$p.unit,
+        }
+    };
+}
+
 /// How a [`DiagonalQp`] solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DiagonalStatus {
@@ -47,6 +64,9 @@ pub struct DiagonalQp {
     lo: Vec<f64>,
     hi: Vec<f64>,
     tol: Vec<f64>,
+    /// Unit rows of C (see `ReducedQp::unit`), found again after [`Self::c_mut`].
+    unit: Vec<usize>,
+    unit_stale: bool,
     dual: DualActiveSet,
     /// Row tolerance ε_a + ε_r·min(|lo|, |hi|) (as [`super::QpSettings`]'s defaults).
     eps_abs: f64,
@@ -72,6 +92,8 @@ impl DiagonalQp {
             lo: Vec::new(),
             hi: Vec::new(),
             tol: Vec::new(),
+            unit: Vec::new(),
+            unit_stale: true,
             dual: DualActiveSet::default(),
             eps_abs: s.eps_abs,
             eps_rel: s.eps_rel,
@@ -95,10 +117,12 @@ impl DiagonalQp {
         self.hi.resize(m, f64::INFINITY);
         self.tol.clear();
         self.tol.resize(m, self.eps_abs);
+        self.unit_stale = true;
     }
 
     /// C, row-major (m × n).
     pub fn c_mut(&mut self) -> &mut [f64] {
+        self.unit_stale = true;
         &mut self.c
     }
 
@@ -115,7 +139,8 @@ impl DiagonalQp {
         if let Some(s) = self.crossed() {
             return s;
         }
-        let qp = reduced(self.n, &self.g, &self.c, &self.lo, &self.hi, &self.tol);
+        self.find_unit_rows();
+        let qp = reduced!(self);
         if !self.dual.start_diagonal(&qp, &self.h) {
             return DiagonalStatus::Failed;
         }
@@ -129,7 +154,8 @@ impl DiagonalQp {
         if let Some(s) = self.crossed() {
             return s;
         }
-        let qp = reduced(self.n, &self.g, &self.c, &self.lo, &self.hi, &self.tol);
+        self.find_unit_rows();
+        let qp = reduced!(self);
         if !self.dual.state_holds(&qp) {
             return self.solve();
         }
@@ -162,6 +188,26 @@ impl DiagonalQp {
         self.dual.iterations
     }
 
+    /// Marks the rows of C that are unit vectors (once per change of C).
+    fn find_unit_rows(&mut self) {
+        if !self.unit_stale {
+            return;
+        }
+        let n = self.n;
+        self.unit.clear();
+        self.unit.extend(self.c.chunks_exact(n.max(1)).map(|row| {
+            let mut nonzero = row.iter().enumerate().filter(|(_, &v)| v != 0.0);
+            match (nonzero.next(), nonzero.next()) {
+                (Some((i, &v)), None) if v == 1.0 => i + 1,
+                _ => 0,
+            }
+        }));
+        if n == 0 {
+            self.unit.clear();
+        }
+        self.unit_stale = false;
+    }
+
     /// Infeasible if some row's bounds cross (or are NaN).
     fn crossed(&self) -> Option<DiagonalStatus> {
         let bad = self
@@ -171,25 +217,6 @@ impl DiagonalQp {
             .zip(&self.tol)
             .any(|((&l, &h), &t)| !(l <= h + t) || l == f64::INFINITY || h == f64::NEG_INFINITY);
         bad.then_some(DiagonalStatus::Infeasible)
-    }
-}
-
-fn reduced<'a>(
-    n: usize,
-    g: &'a [f64],
-    c: &'a [f64],
-    lo: &'a [f64],
-    hi: &'a [f64],
-    tol: &'a [f64],
-) -> ReducedQp<'a> {
-    ReducedQp {
-        nz: n,
-        H: &mut [],
-        g,
-        C: c,
-        lo,
-        hi,
-        tol,
     }
 }
 

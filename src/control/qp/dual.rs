@@ -40,6 +40,10 @@ pub(super) struct ReducedQp<'a> {
     pub hi: &'a [f64],
     /// Feasibility tolerance per row (m).
     pub tol: &'a [f64],
+    /// Rows that are a unit vector: `unit[k] = i + 1` when row k is eᵢᵀ, 0 otherwise; empty
+    /// when not known. Only the search for the most violated row reads it (as wᵢ instead of a
+    /// dot product).
+    pub unit: &'a [usize],
 }
 
 /// How the dual iteration ended.
@@ -54,7 +58,7 @@ pub(super) enum DualOutcome {
 }
 
 /// Workspace and result of the dual method.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub(super) struct DualActiveSet {
     nz: usize,
     J: Vec<f64>,
@@ -75,6 +79,37 @@ pub(super) struct DualActiveSet {
     pub iterations: usize,
     /// Warm-start constraints kept after the independence check and the dual repair.
     pub warm_kept: usize,
+}
+
+/// A copy of the whole state; `clone_from` reuses the buffers (a branch-and-bound restores a
+/// saved state at every node).
+impl Clone for DualActiveSet {
+    fn clone(&self) -> Self {
+        let mut c = Self::default();
+        c.clone_from(self);
+        c
+    }
+
+    fn clone_from(&mut self, o: &Self) {
+        self.nz = o.nz;
+        for (a, b) in [
+            (&mut self.J, &o.J),
+            (&mut self.R, &o.R),
+            (&mut self.d, &o.d),
+            (&mut self.dz, &o.dz),
+            (&mut self.r, &o.r),
+            (&mut self.t, &o.t),
+            (&mut self.w, &o.w),
+            (&mut self.mult, &o.mult),
+            (&mut self.rhs, &o.rhs),
+        ] {
+            a.clone_from(b);
+        }
+        self.active.clone_from(&o.active);
+        self.is_active.clone_from(&o.is_active);
+        self.iterations = o.iterations;
+        self.warm_kept = o.warm_kept;
+    }
 }
 
 /// Below this ‖J₂ᵀn‖²/‖Jᵀn‖² a constraint counts as dependent on the active ones (main loop).
@@ -187,7 +222,10 @@ impl DualActiveSet {
                 if self.is_active[k] {
                     continue;
                 }
-                let v = dot(&qp.C[k * nz..(k + 1) * nz], &self.w);
+                let v = match qp.unit.get(k) {
+                    Some(&i) if i > 0 => self.w[i - 1],
+                    _ => dot(&qp.C[k * nz..(k + 1) * nz], &self.w),
+                };
                 let below = qp.lo[k] - v;
                 if below > qp.tol[k] && below > worst {
                     worst = below;

@@ -310,6 +310,7 @@ impl QpSolver {
             lo: &ws.lo,
             hi: &ws.hi,
             tol: &ws.tol,
+            unit: &[],
         };
         let outcome = self.dual.solve(reduced, &ws.warm, s.max_iterations);
         sol.iterations = self.dual.iterations;

@@ -484,7 +484,8 @@ fn problem_shapes_are_checked() {
 }
 
 /// A random feasible diagonal-Hessian QP for [`DiagonalQp`]: h > 0, dense C (m × n) with
-/// bounds around C·x₀ for a random x₀ (two-sided, one-sided, equalities and free rows), and
+/// some rows unit vectors, bounds around C·x₀ for a random x₀ (two-sided, one-sided,
+/// equalities and free rows), and
 /// a cost pulling away from x₀. Returns the [`DiagonalQp`], the same problem as a
 /// [`DenseQp`] and x₀.
 fn random_diagonal(rng: &mut ChaCha8Rng, n: usize, m: usize) -> (DiagonalQp, DenseQp, Vec<f64>) {
@@ -500,8 +501,16 @@ fn random_diagonal(rng: &mut ChaCha8Rng, n: usize, m: usize) -> (DiagonalQp, Den
     }
     for k in 0..m {
         let mut v = 0.0;
+        // A quarter of the rows are unit vectors (a variable's bound: the dual method reads
+        // them without a dot product).
+        let unit = rng.random_range(0..4) == 0;
+        let i = rng.random_range(0..n);
         for (j, x0j) in x0.iter().enumerate() {
-            let a = rng.random_range(-1.0..1.0);
+            let a = match unit {
+                true if j == i => 1.0,
+                true => 0.0,
+                false => rng.random_range(-1.0..1.0),
+            };
             d.c_mut()[k * n + j] = a;
             qp.A_in_mut()[(k, j)] = a;
             v += a * x0j;
