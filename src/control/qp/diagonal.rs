@@ -198,7 +198,7 @@ impl DiagonalQp {
         self.unit.extend(self.c.chunks_exact(n.max(1)).map(|row| {
             let mut nonzero = row.iter().enumerate().filter(|(_, &v)| v != 0.0);
             match (nonzero.next(), nonzero.next()) {
-                (Some((i, &v)), None) if v == 1.0 => i + 1,
+                (Some((i, &1.0)), None) => i + 1,
                 _ => 0,
             }
         }));
