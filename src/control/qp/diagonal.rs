@@ -173,7 +173,9 @@ impl DiagonalQp {
         }
     }
 
-    /// Brings back a saved state (of this problem, possibly with other bounds).
+    /// Brings back a state saved from this problem since its last [`Self::reset`] and
+    /// [`Self::c_mut`] (the same h, g and C; the bounds may differ, [`Self::resume`] checks
+    /// them). A state of another problem gives wrong results.
     pub fn restore(&mut self, state: &DiagonalQpState) {
         self.dual.clone_from(&state.dual);
     }

@@ -19,6 +19,11 @@
 //! the equality-constrained minimiser and its multipliers in closed form, and drops the most
 //! negative multiplier until all are ≥ 0 — which restores GI's invariant (w optimal for its
 //! active set, u ≥ 0) from where the main loop continues.
+//!
+//! [`super::DiagonalQp`] uses the same iteration on a QP with a diagonal H, without the
+//! equality elimination: it starts from J = H^(-1/2) ([`DualActiveSet::start_diagonal`]) and
+//! continues a saved state after bounds change ([`DualActiveSet::state_holds`],
+//! [`DualActiveSet::iterate`]).
 
 use super::dense::{axpy, cholesky_in_place, dot, givens, rotate, solve_upper, two_columns};
 use super::elimination::resize;
