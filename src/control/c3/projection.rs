@@ -22,12 +22,12 @@
 //!   branching on the relaxed pair whose nearer side (λ_j = 0 or gap_j = 0) is farthest from
 //!   the node's optimum in U's metric (unweighted min(λ_j, gap_j) compares newtons with m/s:
 //!   one closed-loop tray solve needed 5934 nodes with it, 522 at most with this rule); a node
-//!   is pruned when infeasible or not better than the incumbent. Warm start (Diss. 5.5.3): the previous
-//!   solve's mode at the same (ADMM iteration, knot), shifted in time, chooses which child is
-//!   explored first, so the first incumbent follows it (trying it as a separate fixed-mode QP
-//!   first cost one more QP per projection and pruned nothing on the cartpole). The result is
-//!   the global optimum (tests compare it with enumeration of all 2^m modes,
-//!   [`project_miqp_enumerate`]).
+//!   is pruned when infeasible or not better than the incumbent. Warm start (Diss. 5.5.3):
+//!   the previous solve's mode at the same (ADMM iteration, knot), shifted in time, chooses
+//!   which child is explored first, so the first incumbent follows it (trying it as a separate
+//!   fixed-mode QP first cost one more QP per projection and pruned nothing on the cartpole or
+//!   the tray). The result is the global optimum (tests compare it with enumeration of all 2^m
+//!   modes, [`project_miqp_enumerate`]).
 //! - [`Projection::C3Plus`] — the closed form of c3.md §3.2 on z = [x; λ; u; η] with η the copy
 //!   of the gap: per pair, λ = 0, η = max(η_c, 0) if √b·η_c > √a·λ_c, else λ = max(λ_c, 0),
 //!   η = 0; x, u pass through.
