@@ -261,11 +261,7 @@ impl KnotProjector {
                     continue;
                 }
             }
-            let gap = knot.gap(
-                &d.rows(0, n).into_owned(),
-                &d.rows(n, m).into_owned(),
-                &d.rows(n + m, d.len() - n - m).into_owned(),
-            );
+            let gap = gap_of(knot, &d);
             // Branch on the relaxed pair whose nearer side is farthest (the score above).
             let mut worst: Option<(usize, f64)> = None;
             for j in 0..m {

@@ -68,10 +68,8 @@ pub struct DiagonalQp {
     unit: Vec<usize>,
     unit_stale: bool,
     dual: DualActiveSet,
-    /// Row tolerance ε_a + ε_r·min(|lo|, |hi|) (as [`super::QpSettings`]'s defaults).
-    eps_abs: f64,
-    eps_rel: f64,
-    max_iterations: usize,
+    /// Row tolerances and the iteration limit: the general solver's defaults.
+    settings: super::QpSettings,
 }
 
 impl Default for DiagonalQp {
@@ -83,7 +81,6 @@ impl Default for DiagonalQp {
 impl DiagonalQp {
     /// An empty problem; [`Self::reset`] gives it its size and cost.
     pub fn new() -> Self {
-        let s = super::QpSettings::default();
         Self {
             n: 0,
             h: Vec::new(),
@@ -95,9 +92,7 @@ impl DiagonalQp {
             unit: Vec::new(),
             unit_stale: true,
             dual: DualActiveSet::default(),
-            eps_abs: s.eps_abs,
-            eps_rel: s.eps_rel,
-            max_iterations: s.max_iterations,
+            settings: super::QpSettings::default(),
         }
     }
 
@@ -116,7 +111,11 @@ impl DiagonalQp {
         self.hi.clear();
         self.hi.resize(m, f64::INFINITY);
         self.tol.clear();
-        self.tol.resize(m, self.eps_abs);
+        self.tol.resize(
+            m,
+            self.settings
+                .row_tolerance(f64::NEG_INFINITY, f64::INFINITY),
+        );
         self.unit_stale = true;
     }
 
@@ -130,8 +129,7 @@ impl DiagonalQp {
     pub fn set_bounds(&mut self, k: usize, lo: f64, hi: f64) {
         self.lo[k] = lo;
         self.hi[k] = hi;
-        let scale = lo.abs().min(hi.abs());
-        self.tol[k] = self.eps_abs + self.eps_rel * if scale.is_finite() { scale } else { 0.0 };
+        self.tol[k] = self.settings.row_tolerance(lo, hi);
     }
 
     /// Solves from the unconstrained minimiser.
@@ -144,7 +142,7 @@ impl DiagonalQp {
         if !self.dual.start_diagonal(&qp, &self.h) {
             return DiagonalStatus::Failed;
         }
-        status(self.dual.iterate(&qp, self.max_iterations))
+        status(self.dual.iterate(&qp, self.settings.max_iterations))
     }
 
     /// Continues from the current state (e.g. a [`Self::restore`]d parent's optimum after
@@ -160,7 +158,7 @@ impl DiagonalQp {
             return self.solve();
         }
         self.dual.iterations = 0;
-        match status(self.dual.iterate(&qp, self.max_iterations)) {
+        match status(self.dual.iterate(&qp, self.settings.max_iterations)) {
             DiagonalStatus::Failed => self.solve(),
             s => s,
         }
@@ -183,11 +181,6 @@ impl DiagonalQp {
     /// The minimiser of the last solve that ended [`DiagonalStatus::Solved`].
     pub fn x(&self) -> &[f64] {
         &self.dual.w
-    }
-
-    /// Active-set changes of the last solve or resume.
-    pub fn iterations(&self) -> usize {
-        self.dual.iterations
     }
 
     /// Marks the rows of C that are unit vectors (once per change of C).

@@ -39,6 +39,13 @@ impl Default for QpSettings {
 }
 
 impl QpSettings {
+    /// A row's feasibility tolerance ε_a + ε_r·min(|lo|, |hi|) (ε_a alone when both bounds
+    /// are infinite).
+    pub(super) fn row_tolerance(&self, lo: f64, hi: f64) -> f64 {
+        let scale = lo.abs().min(hi.abs());
+        self.eps_abs + self.eps_rel * if scale.is_finite() { scale } else { 0.0 }
+    }
+
     /// Check every setting's range: tolerances finite and ≥ 0 (the rank tolerance < 1),
     /// `infinity` positive (∞ allowed), `max_iterations` ≥ 1.
     pub fn validate(&self) -> Result<(), QpError> {

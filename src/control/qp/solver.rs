@@ -418,8 +418,7 @@ impl Workspace {
             if lo == f64::INFINITY || hi == f64::NEG_INFINITY {
                 return Err((QpStatus::Infeasible, QpReason::CrossedBounds { row: i }));
             }
-            let scale = lo.abs().min(hi.abs());
-            let tol = s.eps_abs + s.eps_rel * if scale.is_finite() { scale } else { 0.0 };
+            let tol = s.row_tolerance(lo, hi);
             if lo > hi + tol {
                 return Err((QpStatus::Infeasible, QpReason::CrossedBounds { row: i }));
             }
