@@ -1,5 +1,6 @@
 //! `ctl sweep` end to end through the binary, on short Rabbit walks (0.2 s): a 2 x 2 x 2 sweep
-//! (rows, parameter values, seeds, normalised column, heatmap PNG, failed runs logged), resume
+//! (rows, parameter values, seeds, normalised column, per-cell success rates with their 95 %
+//! intervals, heatmap PNG, failed runs logged), resume
 //! (nothing rerun), shards merged = the unsharded table, a changed sweep refused on resume, and
 //! bad sweep files reported at file:line with exit 2.
 
@@ -95,6 +96,70 @@ fn sweep_runs_every_cell_and_trial_and_resumes() {
         "{stdout}"
     );
     assert!(stdout.contains("4 succeeded, 4 failed"), "{stdout}");
+    // One line per cell: both trials of the invariant cells succeed, none of the default ones.
+    for (cell, mode, mu, line) in [
+        (
+            0,
+            "invariant",
+            "0.6",
+            "2 of 2 succeeded, 100 % (95 % CI 34-100 %)",
+        ),
+        (
+            1,
+            "invariant",
+            "0.8",
+            "2 of 2 succeeded, 100 % (95 % CI 34-100 %)",
+        ),
+        (
+            2,
+            "default",
+            "0.6",
+            "0 of 2 succeeded, 0 % (95 % CI 0-66 %)",
+        ),
+        (
+            3,
+            "default",
+            "0.8",
+            "0 of 2 succeeded, 0 % (95 % CI 0-66 %)",
+        ),
+    ] {
+        let want =
+            format!("cell {cell} (controller.osc.impact_mode = {mode}, world.mu = {mu}): {line}");
+        assert!(stdout.contains(&want), "{want}\n{stdout}");
+    }
+    let cells = std::fs::read_to_string(out.join("cells.csv")).expect("cells.csv");
+    let cells: Vec<Vec<&str>> = cells.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(
+        cells[0],
+        [
+            "cell",
+            "controller.osc.impact_mode",
+            "world.mu",
+            "trials",
+            "succeeded",
+            "success_rate",
+            "success_ci95_low",
+            "success_ci95_high"
+        ]
+    );
+    assert_eq!(cells.len(), 5, "{cells:?}");
+    assert_eq!(
+        cells[1],
+        [
+            "0",
+            "invariant",
+            "0.6",
+            "2",
+            "2",
+            "1.0000",
+            "0.3424",
+            "1.0000"
+        ]
+    );
+    assert_eq!(
+        cells[4],
+        ["3", "default", "0.8", "2", "0", "0.0000", "0.0000", "0.6576"]
+    );
 
     let csv = std::fs::read_to_string(out.join("results.csv")).expect("results.csv");
     let lines: Vec<&str> = csv.lines().collect();

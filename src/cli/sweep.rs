@@ -159,6 +159,9 @@ fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode
         },
         o.wall_time
     );
+    for line in &o.cells {
+        println!("  {line}");
+    }
     println!("{}", out.join("results.csv").display());
     if o.interrupted {
         eprintln!("interrupted: rerun the same command to resume");

@@ -10,8 +10,9 @@
 //! * [`Shard`]: `--shard i/n` takes the runs with `index % n == i`.
 //! * [`runner`]: rayon-parallel runs, one result file per run written atomically, resume,
 //!   re-running failures with the MCAP log.
-//! * [`results`]: `results.csv` (one row per run, ordered by run index, wall time last) and the
-//!   normalised columns (Diss. Fig. 4.10: "J_u normalised so the largest is 1").
+//! * [`results`]: `results.csv` (one row per run, ordered by run index, wall time last), the
+//!   normalised columns (Diss. Fig. 4.10: "J_u normalised so the largest is 1") and `cells.csv`
+//!   (each cell's success rate with its 95 % Wilson interval).
 //! * [`plot`]: `heatmap.png`, the mean of a metric over the successful trials of each cell.
 
 pub mod plot;

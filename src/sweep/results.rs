@@ -5,6 +5,10 @@
 //! A `<metric>_normalized` column divides by the largest magnitude of the metric over the
 //! successful runs of the table (Diss. Fig. 4.10 normalises J_u so that the largest is 1 and
 //! leaves failures out, whose costs saturate the metric); over all runs if none succeeded.
+//!
+//! `cells.csv`: one row per cell with its parameter values, trials, successes, the success rate
+//! and its 95 % Wilson score interval, so that rates from a few trials (a sweep's 20 against a
+//! paper's 10) are compared with their uncertainty rather than as bare percentages.
 
 use super::{Definition, RunSpec};
 use crate::config::lookup;
@@ -194,4 +198,172 @@ pub fn missing_metrics(def: &Definition, recs: &[RunRecord]) -> Vec<String> {
         })
         .cloned()
         .collect()
+}
+
+/// A cell's success count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellRate {
+    /// Cell index.
+    pub cell: usize,
+    /// Runs of the cell in the table.
+    pub trials: usize,
+    /// Of those, successful by the sweep's criterion.
+    pub succeeded: usize,
+}
+
+impl CellRate {
+    /// Success rate (0..1), if the cell has runs.
+    pub fn rate(&self) -> Option<f64> {
+        (self.trials > 0).then(|| self.succeeded as f64 / self.trials as f64)
+    }
+
+    /// The 95 % Wilson score interval of the rate, if the cell has runs.
+    pub fn interval(&self) -> Option<(f64, f64)> {
+        wilson_interval(self.succeeded, self.trials, 1.959_963_984_540_054)
+    }
+}
+
+/// Wilson score interval of a binomial proportion: `k` successes of `n` trials at `z` standard
+/// deviations (1.96 for 95 %). Unlike the normal approximation p ± z√(p(1−p)/n) it stays in
+/// [0, 1] and is not empty at k = 0 or k = n. None for n = 0.
+pub fn wilson_interval(k: usize, n: usize, z: f64) -> Option<(f64, f64)> {
+    if n == 0 {
+        return None;
+    }
+    let (k, n) = (k.min(n) as f64, n as f64);
+    let p = k / n;
+    let z2 = z * z;
+    let centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+    let half = z / (1.0 + z2 / n) * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
+    Some(((centre - half).max(0.0), (centre + half).min(1.0)))
+}
+
+/// Success counts of every cell that has a run in `recs`, in cell order.
+pub fn cell_rates(def: &Definition, recs: &[RunRecord]) -> Vec<CellRate> {
+    let mut rates: Vec<CellRate> = (0..def.cells())
+        .map(|cell| CellRate {
+            cell,
+            trials: 0,
+            succeeded: 0,
+        })
+        .collect();
+    for r in recs {
+        if let Some(c) = rates.get_mut(r.cell) {
+            c.trials += 1;
+            c.succeeded += usize::from(success(def, r));
+        }
+    }
+    rates.retain(|c| c.trials > 0);
+    rates
+}
+
+/// `cells.csv` for `recs`: `cell, <parameters...>, trials, succeeded, success_rate,
+/// success_ci95_low, success_ci95_high`.
+pub fn cells_csv(def: &Definition, recs: &[RunRecord]) -> String {
+    let mut header: Vec<String> = vec!["cell".into()];
+    header.extend(def.parameters.iter().map(|p| p.path.clone()));
+    header.extend(
+        [
+            "trials",
+            "succeeded",
+            "success_rate",
+            "success_ci95_low",
+            "success_ci95_high",
+        ]
+        .map(String::from),
+    );
+    let mut out = header
+        .iter()
+        .map(|h| field(h))
+        .collect::<Vec<_>>()
+        .join(",");
+    out.push('\n');
+    for c in cell_rates(def, recs) {
+        let mut row = vec![c.cell.to_string()];
+        for (p, &j) in def.parameters.iter().zip(&def.cell_values(c.cell)) {
+            row.push(p.values.get(j).map(toml_cell).unwrap_or_default());
+        }
+        row.push(c.trials.to_string());
+        row.push(c.succeeded.to_string());
+        let (lo, hi) = c.interval().unwrap_or((f64::NAN, f64::NAN));
+        for x in [c.rate().unwrap_or(f64::NAN), lo, hi] {
+            row.push(format!("{x:.4}"));
+        }
+        out.push_str(&row.iter().map(|c| field(c)).collect::<Vec<_>>().join(","));
+        out.push('\n');
+    }
+    out
+}
+
+/// One line per cell for the terminal: `cell 1 (world.mu = 0.8): 17 of 20 succeeded, 85 %
+/// (95 % CI 64-95 %)`. A parameter value longer than 24 characters is shown by its position
+/// in the parameter's list (`value 2 of 3`).
+pub fn cell_line(def: &Definition, c: &CellRate) -> String {
+    let params: Vec<String> = def
+        .parameters
+        .iter()
+        .zip(&def.cell_values(c.cell))
+        .map(|(p, &j)| {
+            let text = p.values.get(j).map(toml_cell).unwrap_or_default();
+            if text.chars().count() > 24 {
+                format!("{} = value {} of {}", p.path, j + 1, p.values.len())
+            } else {
+                format!("{} = {text}", p.path)
+            }
+        })
+        .collect();
+    let label = if params.is_empty() {
+        format!("cell {}", c.cell)
+    } else {
+        format!("cell {} ({})", c.cell, params.join(", "))
+    };
+    match (c.rate(), c.interval()) {
+        (Some(p), Some((lo, hi))) => format!(
+            "{label}: {} of {} succeeded, {:.0} % (95 % CI {:.0}-{:.0} %)",
+            c.succeeded,
+            c.trials,
+            100.0 * p,
+            100.0 * lo,
+            100.0 * hi
+        ),
+        _ => format!("{label}: no runs"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_intervals_match_published_values_and_stay_in_range() {
+        // Reference values: the Wilson score interval at z = 1.96 (e.g. R's
+        // binom::binom.wilson, or Newcombe 1998, Table I: 81 of 263 -> 0.2553-0.3662).
+        let close =
+            |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 5e-4 && (a.1 - b.1).abs() < 5e-4;
+        let z = 1.96;
+        let cases = [
+            ((81, 263), (0.2553, 0.3662)),
+            ((15, 148), (0.0624, 0.1605)),
+            ((0, 20), (0.0, 0.1611)),
+            ((1, 29), (0.0061, 0.1718)),
+            ((17, 20), (0.6396, 0.9476)),
+            ((10, 10), (0.7225, 1.0)),
+        ];
+        for ((k, n), want) in cases {
+            let got = wilson_interval(k, n, z).expect("n > 0");
+            assert!(close(got, want), "{k} of {n}: {got:?}, want {want:?}");
+            let p = k as f64 / n as f64;
+            assert!(got.0 <= p && p <= got.1, "{k} of {n}: {got:?}");
+        }
+        assert_eq!(wilson_interval(0, 0, z), None);
+        // Symmetric in successes and failures, and narrower with more trials.
+        let (a, b) = (
+            wilson_interval(3, 10, z).unwrap(),
+            wilson_interval(7, 10, z).unwrap(),
+        );
+        assert!((a.0 - (1.0 - b.1)).abs() < 1e-12 && (a.1 - (1.0 - b.0)).abs() < 1e-12);
+        let wide = wilson_interval(9, 10, z).unwrap();
+        let narrow = wilson_interval(90, 100, z).unwrap();
+        assert!(narrow.1 - narrow.0 < 0.5 * (wide.1 - wide.0));
+    }
 }

@@ -1,7 +1,7 @@
 //! Runs a sweep into its output folder: `sweep.toml` (the file as given), `plan.json` (its
 //! [`Definition`]), `runs/<cell>-<trial>.json` per run (written atomically as each run
 //! finishes), `logs/<cell>-<trial>/` (run folders with `run.mcap`, written by the same writer
-//! as `ctl run`), `results.csv` and `heatmap.png`.
+//! as `ctl run`), `results.csv`, `cells.csv` (success rate per cell with its 95 % interval) and `heatmap.png`.
 //!
 //! Runs go in parallel on a rayon pool (`jobs` threads, default all cores). A run whose result
 //! file exists is skipped, so an interrupted sweep resumes where it stopped; the stored
@@ -56,6 +56,8 @@ pub struct Outcome {
     pub missing_metrics: Vec<String>,
     /// Problems writing tables or plots (the run files are kept).
     pub warnings: Vec<String>,
+    /// One line per cell with its success rate and 95 % interval ([`results::cell_line`]).
+    pub cells: Vec<String>,
 }
 
 /// Why a sweep could not run.
@@ -319,15 +321,25 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
     Ok(out)
 }
 
-/// Writes `results.csv` and `heatmap.png` for `recs` into `dir` and counts them into `out`.
+/// Writes `results.csv`, `cells.csv` and `heatmap.png` for `recs` into `dir` and counts them
+/// into `out`.
 pub fn tabulate(dir: &Path, def: &Definition, recs: &[RunRecord], out: &mut Outcome) {
     out.done = recs.len();
     out.failed = recs.iter().filter(|r| !results::success(def, r)).count();
     out.errors = recs.iter().filter(|r| r.error.is_some()).count();
     out.missing_metrics = results::missing_metrics(def, recs);
-    let p = dir.join("results.csv");
-    if let Err(e) = results::write_atomic(&p, results::csv(def, recs).as_bytes()) {
-        out.warnings.push(format!("{}: {e}", p.display()));
+    out.cells = results::cell_rates(def, recs)
+        .iter()
+        .map(|c| results::cell_line(def, c))
+        .collect();
+    for (name, text) in [
+        ("results.csv", results::csv(def, recs)),
+        ("cells.csv", results::cells_csv(def, recs)),
+    ] {
+        let p = dir.join(name);
+        if let Err(e) = results::write_atomic(&p, text.as_bytes()) {
+            out.warnings.push(format!("{}: {e}", p.display()));
+        }
     }
     if let Some(h) = &def.tables.heatmap {
         if let Some(g) = super::plot::grid(def, h, recs) {
