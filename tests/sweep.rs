@@ -160,6 +160,36 @@ fn sweep_runs_every_cell_and_trial_and_resumes() {
         cells[4],
         ["3", "default", "0.8", "2", "0", "0.0000", "0.0000", "0.6576"]
     );
+    // The sweep's summary.json: the same per cell, and over all 8 runs.
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary.json")).expect("summary.json"),
+    )
+    .expect("json");
+    assert_eq!(summary["name"], "t");
+    assert_eq!(
+        (summary["runs"].as_u64(), summary["trials"].as_u64()),
+        (Some(8), Some(8))
+    );
+    assert_eq!(summary["succeeded"], 4);
+    assert_eq!(summary["success_rate"], 0.5);
+    let ci: Vec<f64> = summary["success_ci95"]
+        .as_array()
+        .expect("interval")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect();
+    assert!(
+        (ci[0] - 0.2152).abs() < 1e-4 && (ci[1] - 0.7848).abs() < 1e-4,
+        "{ci:?}"
+    );
+    let c2 = &summary["cells"][2];
+    assert_eq!(c2["cell"], 2);
+    assert_eq!(c2["parameters"]["controller.osc.impact_mode"], "default");
+    assert_eq!(c2["parameters"]["world.mu"], 0.6);
+    assert_eq!(
+        (c2["trials"].as_u64(), c2["succeeded"].as_u64()),
+        (Some(2), Some(0))
+    );
 
     let csv = std::fs::read_to_string(out.join("results.csv")).expect("results.csv");
     let lines: Vec<&str> = csv.lines().collect();

@@ -8,7 +8,8 @@
 //!
 //! `cells.csv`: one row per cell with its parameter values, trials, successes, the success rate
 //! and its 95 % Wilson score interval, so that rates from a few trials (a sweep's 20 against a
-//! paper's 10) are compared with their uncertainty rather than as bare percentages.
+//! paper's 10) are compared with their uncertainty rather than as bare percentages; the sweep's
+//! `summary.json` holds the same per cell and over all runs, for scripts.
 
 use super::{Definition, RunSpec};
 use crate::config::lookup;
@@ -292,6 +293,56 @@ pub fn cells_csv(def: &Definition, recs: &[RunRecord]) -> String {
         out.push_str(&row.iter().map(|c| field(c)).collect::<Vec<_>>().join(","));
         out.push('\n');
     }
+    out
+}
+
+/// The sweep's `summary.json`: its name, the run counts, the success rate over all runs of the
+/// table and per cell, each with its 95 % Wilson interval, and each cell's parameter values.
+pub fn summary_json(def: &Definition, recs: &[RunRecord]) -> serde_json::Value {
+    use serde_json::json;
+    let rate_json = |c: &CellRate| {
+        let (lo, hi) = c
+            .interval()
+            .map_or((None, None), |(a, b)| (Some(a), Some(b)));
+        json!({
+            "trials": c.trials,
+            "succeeded": c.succeeded,
+            "success_rate": c.rate(),
+            "success_ci95": [lo, hi],
+        })
+    };
+    let all = CellRate {
+        cell: 0,
+        trials: recs.len(),
+        succeeded: recs.iter().filter(|r| success(def, r)).count(),
+    };
+    let cells: Vec<serde_json::Value> = cell_rates(def, recs)
+        .iter()
+        .map(|c| {
+            let mut v = rate_json(c);
+            let params: serde_json::Map<String, serde_json::Value> = def
+                .parameters
+                .iter()
+                .zip(&def.cell_values(c.cell))
+                .map(|(p, &j)| {
+                    let value = p
+                        .values
+                        .get(j)
+                        .and_then(|x| serde_json::to_value(x).ok())
+                        .unwrap_or(serde_json::Value::Null);
+                    (p.path.clone(), value)
+                })
+                .collect();
+            v["cell"] = json!(c.cell);
+            v["parameters"] = serde_json::Value::Object(params);
+            v
+        })
+        .collect();
+    let mut out = rate_json(&all);
+    out["name"] = json!(def.name);
+    out["runs"] = json!(def.runs());
+    out["errors"] = json!(recs.iter().filter(|r| r.error.is_some()).count());
+    out["cells"] = json!(cells);
     out
 }
 

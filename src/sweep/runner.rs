@@ -1,7 +1,8 @@
 //! Runs a sweep into its output folder: `sweep.toml` (the file as given), `plan.json` (its
 //! [`Definition`]), `runs/<cell>-<trial>.json` per run (written atomically as each run
 //! finishes), `logs/<cell>-<trial>/` (run folders with `run.mcap`, written by the same writer
-//! as `ctl run`), `results.csv`, `cells.csv` (success rate per cell with its 95 % interval) and `heatmap.png`.
+//! as `ctl run`), `results.csv`, `cells.csv` and `summary.json` (success rates per cell and over
+//! all runs, each with its 95 % interval) and `heatmap.png`.
 //!
 //! Runs go in parallel on a rayon pool (`jobs` threads, default all cores). A run whose result
 //! file exists is skipped, so an interrupted sweep resumes where it stopped; the stored
@@ -321,8 +322,8 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
     Ok(out)
 }
 
-/// Writes `results.csv`, `cells.csv` and `heatmap.png` for `recs` into `dir` and counts them
-/// into `out`.
+/// Writes `results.csv`, `cells.csv`, `summary.json` and `heatmap.png` for `recs` into `dir`
+/// and counts them into `out`.
 pub fn tabulate(dir: &Path, def: &Definition, recs: &[RunRecord], out: &mut Outcome) {
     out.done = recs.len();
     out.failed = recs.iter().filter(|r| !results::success(def, r)).count();
@@ -335,6 +336,11 @@ pub fn tabulate(dir: &Path, def: &Definition, recs: &[RunRecord], out: &mut Outc
     for (name, text) in [
         ("results.csv", results::csv(def, recs)),
         ("cells.csv", results::cells_csv(def, recs)),
+        (
+            "summary.json",
+            serde_json::to_string_pretty(&results::summary_json(def, recs)).unwrap_or_default()
+                + "\n",
+        ),
     ] {
         let p = dir.join(name);
         if let Err(e) = results::write_atomic(&p, text.as_bytes()) {
