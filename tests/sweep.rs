@@ -336,6 +336,12 @@ fn shards_merge_into_the_unsharded_results() {
     let a = std::fs::read_to_string(whole.join("results.csv")).expect("csv");
     let b = std::fs::read_to_string(merged.join("results.csv")).expect("csv");
     assert_eq!(without_wall_time(&a), without_wall_time(&b));
+    for name in ["cells.csv", "summary.json"] {
+        let read = |d: &Path| std::fs::read_to_string(d.join(name)).expect(name);
+        assert_eq!(read(&whole), read(&merged), "{name}");
+        // Each shard's own table counts its half of the runs.
+        assert!(read(&shards[0]) != read(&whole), "{name}");
+    }
     assert!(merged.join("heatmap.png").exists());
     assert!(merged.join("logs/0003-01/run.mcap").exists());
 
