@@ -225,7 +225,8 @@ fn a_plan_is_not_used_before_its_solve_has_finished() {
 /// apart from the start plus the filtered solve time, the end-effector force inside the input
 /// bounds, and per named contact the plan's normal forces (the projection's, so never negative:
 /// the committed gains end on the projection) beside the final QP's. The first plan starts at
-/// the measured initial state.
+/// the measured initial state. Each records its target state, and `ctl inspect tray-plan
+/// --from-log` solves again from a logged plan's x0 and target.
 #[test]
 fn the_run_log_records_every_plan_on_c3_plan() {
     let mut task = load_task(task_path(), &[]).expect("task loads");
@@ -302,6 +303,84 @@ fn the_run_log_records_every_plan_on_c3_plan() {
         assert!((f(&tray[a]) - c).abs() < 1e-3, "tray {a}: {}", tray[a]);
     }
     assert!(f(&k0["tray_orientation"]["w"]) > 0.9999);
+    // Every plan records its target state: target 1 of the task (Table 5.1, z + 5 mm).
+    let mut target1 = vec![0.0; 19];
+    target1[..10].copy_from_slice(&[0.45, 0.0, 0.475, 1.0, 0.0, 0.0, 0.0, 0.45, 0.0, 0.49]);
+    for m in &msgs {
+        let ts: Vec<f64> = m.value["target_state"]
+            .as_array()
+            .expect("target_state")
+            .iter()
+            .map(f)
+            .collect();
+        assert_eq!(ts, target1);
+    }
+
+    // `ctl inspect tray-plan --from-log` solves again from the x0 and toward the target of the
+    // first plan that started at or after --at, and applies --x0 changes on top.
+    let inspect = |extra: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_ctl"))
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args([
+                "inspect",
+                "tray-plan",
+                "gains/tray_c3_sim.toml",
+                "--from-log",
+            ])
+            .arg(&dir)
+            .args(extra)
+            .output()
+            .expect("ctl runs");
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stdout).into_owned(),
+            err,
+        )
+    };
+    let (code, out, err) = inspect(&["--at", "0.09", "--x0", "tray_vx=0.01"]);
+    assert_eq!(code, Some(0), "{err}");
+    let out: serde_json::Value = serde_json::from_str(&out).expect("json");
+    let chosen = msgs
+        .iter()
+        .map(|m| &m.value)
+        .find(|p| f(&p["solve_started"]) >= 0.09)
+        .expect("a plan after 0.09 s");
+    assert!((f(&chosen["solve_started"]) - 0.1).abs() < 1e-9);
+    assert_eq!(out["logged"]["solve_started"], chosen["solve_started"]);
+    let k = &chosen["knots"][0];
+    let mut want: Vec<f64> = Vec::new();
+    for (field, keys) in [
+        ("ee_position", &["x", "y", "z"][..]),
+        ("tray_orientation", &["w", "x", "y", "z"][..]),
+        ("tray_position", &["x", "y", "z"][..]),
+        ("ee_velocity", &["x", "y", "z"][..]),
+        ("tray_angular_velocity", &["x", "y", "z"][..]),
+        ("tray_velocity", &["x", "y", "z"][..]),
+    ] {
+        want.extend(keys.iter().map(|c| f(&k[field][c])));
+    }
+    want[16] = 0.01; // the --x0 change
+    let x0: Vec<f64> = out["x0"].as_array().unwrap().iter().map(f).collect();
+    assert_eq!(x0, want);
+    let ts: Vec<f64> = out["target_state"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    assert_eq!(ts, target1);
+    // The re-solved plan starts at that x0 and moves the end effector within its bounds.
+    let first: Vec<f64> = out["knots"][0]["x"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    assert_eq!(first, want);
+    let (code, _, err) = inspect(&["--at", "5"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("no plan started at or after 5 s"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

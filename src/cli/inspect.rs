@@ -48,12 +48,20 @@ pub enum InspectCommand {
         /// The gains TOML (e.g. gains/tray_c3.toml).
         gains: PathBuf,
         /// Initial state: `name=value,..` over [c3.lcs] names on the zero state with an
-        /// identity tray quaternion, or all 19 values.
+        /// identity tray quaternion, or all 19 values. With --from-log: changes to the logged
+        /// state.
         #[arg(long, allow_hyphen_values = true)]
-        x0: String,
-        /// Target state, the same forms.
+        x0: Option<String>,
+        /// Target state, the same forms (with --from-log: changes to the logged target).
         #[arg(long, allow_hyphen_values = true)]
-        target: String,
+        target: Option<String>,
+        /// A run's log (`run.mcap`, or its run folder): solve again from the x0 and toward the
+        /// target of the first plan on /c3/plan that started at or after --at.
+        #[arg(long)]
+        from_log: Option<PathBuf>,
+        /// Simulated time (s) for --from-log.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        at: f64,
         /// Projection: c3plus, qp or miqp.
         #[arg(long, default_value = "c3plus")]
         projection: String,
@@ -126,10 +134,24 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
             gains,
             x0,
             target,
+            from_log,
+            at,
             projection,
             problem,
             repeat,
-        } => return super::tray_plan::run(&gains, &x0, &target, &projection, problem, repeat),
+        } => {
+            let args = super::tray_plan::PlanArgs {
+                gains,
+                x0,
+                target,
+                from_log,
+                at,
+                projection,
+                problem,
+                repeat,
+            };
+            return super::tray_plan::run(&args);
+        }
     };
     let cfg = match config::load_robot(&robot) {
         Ok(c) => c,

@@ -14,26 +14,112 @@
 //! (unshifted, as the closed loop's 25 ms between solves against 75 ms knots) and its input
 //! change penalised against it: the plan the closed loop settles on at a state it does not
 //! leave (`repeat` and the last solve are printed).
+//!
+//! `--from-log RUN.mcap --at T` takes x0 and the target from a run's log instead: the first
+//! plan on `/c3/plan` that started at or after T (knot 0 is the solve's x₀, after eq. 5.12's
+//! prediction; `target_state` its x_des). `--x0` / `--target` then change single coordinates
+//! of those. The plan is solved again cold (or `--repeat`ed), not warm-started as in the run,
+//! so it can differ from the logged one; `logged` in the output has the logged plan's solve
+//! time, target and consensus residual for comparison.
 
 use super::inspect::parse_vec;
 use crate::config;
 use crate::control::c3::tray::NX;
 use crate::control::c3::{Lcs, Projection, C3};
+use crate::log::read_messages;
 use crate::task::c3::tray_mpc_shifted;
+use crate::task::logging::PLAN_TOPIC;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// The arguments of `ctl inspect tray-plan`.
+pub(super) struct PlanArgs {
+    pub gains: PathBuf,
+    pub x0: Option<String>,
+    pub target: Option<String>,
+    pub from_log: Option<PathBuf>,
+    pub at: f64,
+    pub projection: String,
+    pub problem: bool,
+    pub repeat: usize,
+}
+
+/// The state and target of the first plan in the log at `path` (a run folder means its
+/// `run.mcap`) that started at or after `at`, with that plan's message.
+fn logged_plan(
+    path: &Path,
+    at: f64,
+) -> Result<(DVector<f64>, DVector<f64>, serde_json::Value), String> {
+    let file = if path.is_dir() {
+        path.join("run.mcap")
+    } else {
+        path.to_path_buf()
+    };
+    let msgs = read_messages(&file, PLAN_TOPIC).map_err(|e| e.to_string())?;
+    if msgs.is_empty() {
+        return Err(format!("{}: no plans on {PLAN_TOPIC}", file.display()));
+    }
+    let started = |m: &serde_json::Value| m["solve_started"].as_f64();
+    let Some(m) = msgs
+        .iter()
+        .map(|m| &m.value)
+        .find(|v| started(v).is_some_and(|s| s >= at))
+    else {
+        let last = msgs
+            .iter()
+            .filter_map(|m| started(&m.value))
+            .fold(f64::NAN, f64::max);
+        return Err(format!(
+            "{}: no plan started at or after {at} s (the last started at {last} s)",
+            file.display()
+        ));
+    };
+    let bad = |what: &str| format!("{}: plan at {:?} s: {what}", file.display(), started(m));
+    let k0 = &m["knots"][0];
+    let mut x = DVector::zeros(NX);
+    let fields: [(&str, &[&str], usize); 6] = [
+        ("ee_position", &["x", "y", "z"], 0),
+        ("tray_orientation", &["w", "x", "y", "z"], 3),
+        ("tray_position", &["x", "y", "z"], 7),
+        ("ee_velocity", &["x", "y", "z"], 10),
+        ("tray_angular_velocity", &["x", "y", "z"], 13),
+        ("tray_velocity", &["x", "y", "z"], 16),
+    ];
+    for (field, keys, at) in fields {
+        for (i, k) in keys.iter().enumerate() {
+            x[at + i] = k0[field][k]
+                .as_f64()
+                .ok_or_else(|| bad(&format!("knot 0 has no {field}.{k}")))?;
+        }
+    }
+    let target: Vec<f64> = m["target_state"]
+        .as_array()
+        .ok_or_else(|| {
+            bad("no target_state (a log of an older ctl): give the whole --target instead")
+        })?
+        .iter()
+        .map(|v| v.as_f64())
+        .collect::<Option<_>>()
+        .ok_or_else(|| bad("target_state holds a non-number"))?;
+    if target.len() != NX {
+        return Err(bad(&format!(
+            "target_state has {} values, the tray LCS {NX}",
+            target.len()
+        )));
+    }
+    Ok((x, DVector::from_vec(target), m.clone()))
+}
+
 /// Runs `ctl inspect tray-plan`.
-pub(super) fn run(
-    gains: &Path,
-    x0: &str,
-    target: &str,
-    projection: &str,
-    problem: bool,
-    repeat: usize,
-) -> ExitCode {
+pub(super) fn run(args: &PlanArgs) -> ExitCode {
+    let (gains, projection, problem, repeat) = (
+        &args.gains,
+        args.projection.as_str(),
+        args.problem,
+        args.repeat,
+    );
     let g = match config::load_gains(gains) {
         Ok(g) => g,
         Err(e) => {
@@ -71,12 +157,41 @@ pub(super) fn run(
     let mut base = DVector::zeros(NX);
     base[3] = 1.0;
     let (mut x, mut xd) = (base.clone(), base);
-    for (what, text, v) in [("--x0", x0, &mut x), ("--target", target, &mut xd)] {
+    let mut logged = None;
+    if let Some(path) = &args.from_log {
+        match logged_plan(path, args.at) {
+            Ok((x_log, xd_log, m)) => {
+                (x, xd) = (x_log, xd_log);
+                logged = Some(json!({
+                    "path": path.display().to_string(),
+                    "solve_started": m["solve_started"],
+                    "target": m["target"],
+                    "consensus_residual": m["consensus_residual"],
+                }));
+            }
+            Err(e) => {
+                eprintln!("error: --from-log: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    for (what, text, v) in [
+        ("--x0", &args.x0, &mut x),
+        ("--target", &args.target, &mut xd),
+    ] {
+        let Some(text) = text else {
+            if logged.is_none() {
+                eprintln!("error: {what} is needed (or --from-log)");
+                return ExitCode::from(2);
+            }
+            continue;
+        };
         if let Err(e) = parse_vec(text, &names, v) {
             eprintln!("error: {what}: {e}");
             return ExitCode::from(2);
         }
     }
+    let x_des_given = xd.clone();
     if repeat == 0 {
         eprintln!("error: --repeat 0: at least one solve");
         return ExitCode::from(2);
@@ -141,7 +256,12 @@ pub(super) fn run(
         "projection_time_us": s.projection_time * 1e6,
         "projection_nodes": s.projection_nodes,
         "consensus_residual": s.consensus_residual,
+        "x0": x.as_slice(),
+        "target_state": x_des_given.as_slice(),
     });
+    if let Some(l) = logged {
+        out["logged"] = l;
+    }
     if problem {
         // The solver keeps the scaled LCS; the instance is written unscaled (the checker
         // scales it itself), so the LCS at x0 is built once more here.

@@ -51,6 +51,7 @@ pub fn plan_layout() -> Result<JsonLayout, LogError> {
                 "solve_started": num,
                 "used_from": num,
                 "target": {"type": "integer"},
+                "target_state": {"type": "array", "items": num},
                 "fallback": {"type": "boolean"},
                 "consensus_residual": num,
                 "knots": {

@@ -113,6 +113,10 @@ pub struct PlanRecord {
     pub used_from: f64,
     /// Index of the target it was solved for (Diss. Table 5.1 order).
     pub target: usize,
+    /// The MPC's target state x_des of that solve (19 values in the LCS order of Diss. 5.4.1,
+    /// before the 5.7.6 quaternion handling): with knot 0's state (the solve's x₀), what
+    /// `ctl inspect tray-plan --from-log` solves again.
+    pub target_state: Vec<f64>,
     /// True if a sub-problem failed and this is the solver's fallback plan.
     pub fallback: bool,
     /// max |z − δ| of the last ADMM iteration (λ scaled by `scale_lcs`): how far the QP's plan
@@ -147,12 +151,13 @@ pub struct PlanKnotRecord {
 
 impl PlanRecord {
     /// The record of the first `knots` knots of `solved`, the solve that started at `started`
-    /// with its knot 0 at `t0` and knots `dt` apart (`times` = (started, t0, dt)).
+    /// with its knot 0 at `t0` and knots `dt` apart (`times` = (started, t0, dt)), toward
+    /// target `target.0` with target state `target.1`.
     fn new(
         model: &TrayModel,
         names: &[String],
         times: (f64, f64, f64),
-        target: usize,
+        target: (usize, &DVector<f64>),
         solved: &SolvedPlan,
         knots: usize,
     ) -> Self {
@@ -189,7 +194,8 @@ impl PlanRecord {
         PlanRecord {
             solve_started: started,
             used_from: t0,
-            target,
+            target: target.0,
+            target_state: target.1.as_slice().to_vec(),
             fallback: solved.fallback,
             consensus_residual: solved.consensus_residual,
             knots,
@@ -383,8 +389,9 @@ pub struct TrayController {
     // Statistics.
     /// Wall time (s) and solver (index into `projections`) of each solve.
     solve_wall: Vec<(f64, usize)>,
-    /// The solver of the solve in flight.
+    /// The solver and the target of the solve in flight.
     solving_with: usize,
+    solving_target: usize,
     /// The projection name of each of the MPC's solvers.
     projections: Vec<String>,
     plans_used: u64,
@@ -641,6 +648,7 @@ pub fn build(
         tau_bar: 0.0,
         solve_wall: Vec::new(),
         solving_with: 0,
+        solving_target: 0,
         projections: projection_names,
         plans_used: 0,
         mpc_errors: 0,
@@ -724,6 +732,7 @@ impl TrayController {
         self.predict(t, &mut x);
         self.last_x0 = Some(x.clone());
         self.solving_with = self.targets[self.current].solver;
+        self.solving_target = self.current;
         let mpc = match &mut self.planner {
             Planner::Inline(mpc) => mpc,
             Planner::Thread(th) => {
@@ -811,7 +820,10 @@ impl TrayController {
                         &self.lcs_model,
                         &self.contact_names,
                         (t, t + self.tau_bar, self.plan_dt),
-                        self.current,
+                        (
+                            self.solving_target,
+                            &self.targets[self.solving_target].x_des,
+                        ),
                         &solved,
                         knots,
                     ),
