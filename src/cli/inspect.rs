@@ -44,38 +44,7 @@ pub enum InspectCommand {
         json: bool,
     },
     /// One open-loop C3 plan of the tray MPC (gains with `[c3.model]`, Diss. §5.4–5.5) as JSON.
-    TrayPlan {
-        /// The gains TOML (e.g. gains/tray_c3.toml).
-        gains: PathBuf,
-        /// Initial state: `name=value,..` over [c3.lcs] names on the zero state with an
-        /// identity tray quaternion, or all 19 values. With --from-log: changes to the logged
-        /// state.
-        #[arg(long, allow_hyphen_values = true)]
-        x0: Option<String>,
-        /// Target state, the same forms (with --from-log: changes to the logged target).
-        #[arg(long, allow_hyphen_values = true)]
-        target: Option<String>,
-        /// A run's log (`run.mcap`, or its run folder): solve again from the x0 and toward the
-        /// target of the first plan on /c3/plan that started at or after --at.
-        #[arg(long)]
-        from_log: Option<PathBuf>,
-        /// Simulated time (s) for --from-log.
-        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
-        at: f64,
-        /// Projection: c3plus, qp or miqp.
-        #[arg(long, default_value = "c3plus")]
-        projection: String,
-        /// Also print the problem itself (`problem`: the unscaled LCS at x0, the costs, bounds
-        /// and ADMM options) and each knot's QP λ, so another C3 implementation can solve the
-        /// same instance (tools/c3_osqp_check.py).
-        #[arg(long)]
-        problem: bool,
-        /// Solve N times from x0, each warm-started from the one before and its input change
-        /// penalised against it (the plan the closed loop settles on at a standstill); prints
-        /// the last.
-        #[arg(long, default_value_t = 1)]
-        repeat: usize,
-    },
+    TrayPlan(super::tray_plan::PlanArgs),
 }
 
 pub(super) fn parse_vec(
@@ -130,28 +99,7 @@ pub fn run(cmd: InspectCommand) -> ExitCode {
             json,
         } => (robot, q, v, pose, json),
         InspectCommand::OscQp { task, .. } => return osc_qp(&task),
-        InspectCommand::TrayPlan {
-            gains,
-            x0,
-            target,
-            from_log,
-            at,
-            projection,
-            problem,
-            repeat,
-        } => {
-            let args = super::tray_plan::PlanArgs {
-                gains,
-                x0,
-                target,
-                from_log,
-                at,
-                projection,
-                problem,
-                repeat,
-            };
-            return super::tray_plan::run(&args);
-        }
+        InspectCommand::TrayPlan(args) => return super::tray_plan::run(&args),
     };
     let cfg = match config::load_robot(&robot) {
         Ok(c) => c,

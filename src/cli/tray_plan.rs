@@ -35,14 +35,37 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The arguments of `ctl inspect tray-plan`.
-pub(super) struct PlanArgs {
+#[derive(Debug, clap::Args)]
+pub struct PlanArgs {
+    /// The gains TOML (e.g. gains/tray_c3.toml).
     pub gains: PathBuf,
+    /// Initial state: `name=value,..` over [c3.lcs] names on the zero state with an
+    /// identity tray quaternion, or all 19 values. With --from-log: changes to the logged
+    /// state.
+    #[arg(long, allow_hyphen_values = true)]
     pub x0: Option<String>,
+    /// Target state, the same forms (with --from-log: changes to the logged target).
+    #[arg(long, allow_hyphen_values = true)]
     pub target: Option<String>,
+    /// A run's log (`run.mcap`, or its run folder): solve again from the x0 and toward the
+    /// target of the first plan on /c3/plan that started at or after --at.
+    #[arg(long)]
     pub from_log: Option<PathBuf>,
+    /// Simulated time (s) for --from-log.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub at: f64,
+    /// Projection: c3plus, qp or miqp.
+    #[arg(long, default_value = "c3plus")]
     pub projection: String,
+    /// Also print the problem itself (`problem`: the unscaled LCS at x0, the costs, bounds
+    /// and ADMM options) and each knot's QP λ, so another C3 implementation can solve the
+    /// same instance (tools/c3_osqp_check.py).
+    #[arg(long)]
     pub problem: bool,
+    /// Solve N times from x0, each warm-started from the one before and its input change
+    /// penalised against it (the plan the closed loop settles on at a standstill); prints
+    /// the last.
+    #[arg(long, default_value_t = 1)]
     pub repeat: usize,
 }
 

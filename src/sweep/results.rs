@@ -114,6 +114,13 @@ fn field(s: &str) -> String {
     }
 }
 
+/// One CSV line (with its newline) of `cells`.
+fn line(cells: &[String]) -> String {
+    let mut l = cells.iter().map(|c| field(c)).collect::<Vec<_>>().join(",");
+    l.push('\n');
+    l
+}
+
 fn float(x: f64) -> String {
     format!("{x:?}")
 }
@@ -153,12 +160,7 @@ pub fn csv(def: &Definition, recs: &[RunRecord]) -> String {
         .iter()
         .map(|m| normalizer(def, recs, m))
         .collect();
-    let mut out = header
-        .iter()
-        .map(|h| field(h))
-        .collect::<Vec<_>>()
-        .join(",");
-    out.push('\n');
+    let mut out = line(&header);
     for r in recs {
         let mut row: Vec<String> = vec![r.run.to_string(), r.cell.to_string()];
         let values = def.cell_values(r.cell);
@@ -178,8 +180,7 @@ pub fn csv(def: &Definition, recs: &[RunRecord]) -> String {
             });
         }
         row.push(format!("{:.6}", r.wall_time));
-        out.push_str(&row.iter().map(|c| field(c)).collect::<Vec<_>>().join(","));
-        out.push('\n');
+        out.push_str(&line(&row));
     }
     out
 }
@@ -273,12 +274,7 @@ pub fn cells_csv(def: &Definition, recs: &[RunRecord]) -> String {
         ]
         .map(String::from),
     );
-    let mut out = header
-        .iter()
-        .map(|h| field(h))
-        .collect::<Vec<_>>()
-        .join(",");
-    out.push('\n');
+    let mut out = line(&header);
     for c in cell_rates(def, recs) {
         let mut row = vec![c.cell.to_string()];
         for (p, &j) in def.parameters.iter().zip(&def.cell_values(c.cell)) {
@@ -290,8 +286,7 @@ pub fn cells_csv(def: &Definition, recs: &[RunRecord]) -> String {
         for x in [c.rate().unwrap_or(f64::NAN), lo, hi] {
             row.push(format!("{x:.4}"));
         }
-        out.push_str(&row.iter().map(|c| field(c)).collect::<Vec<_>>().join(","));
-        out.push('\n');
+        out.push_str(&line(&row));
     }
     out
 }
