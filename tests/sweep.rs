@@ -2,7 +2,7 @@
 //! (rows, parameter values, seeds, normalised column, per-cell success rates with their 95 %
 //! intervals, heatmap PNG, failed runs logged), resume
 //! (nothing rerun), shards merged = the unsharded table, a changed sweep refused on resume, and
-//! bad sweep files reported at file:line with exit 2.
+//! bad sweep files reported at file:line with exit 2, and a large grid pointing to cells.csv.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -397,4 +397,36 @@ fn bad_sweep_files_are_reported_at_their_line() {
         );
         assert!(!out.exists(), "case {i}: nothing is written");
     }
+}
+
+/// A grid with more than 16 cells prints where its per-cell rates are instead of one line per
+/// cell; `cells.csv` still has every cell.
+#[test]
+fn a_large_grid_points_to_cells_csv() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let text = format!(
+        r#"name = "grid"
+task = "{}"
+trials = 1
+seed = 5
+set = {{ duration = 0.05 }}
+success = 'controller.impact_mode == "Invariant"'
+
+[[parameters]]
+path = "world.mu"
+linspace = [0.6, 0.8, 17]
+"#,
+        task()
+    );
+    let file = write_sweep(tmp.path(), &text);
+    let out = tmp.path().join("out");
+    let stdout = ok(&run(&["sweep", s(&file), "--out", s(&out)]));
+    assert!(stdout.contains("17/17 runs done"), "{stdout}");
+    assert!(
+        stdout.contains("17 cells: their success rates and 95 % intervals are in"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("cell 0 ("), "{stdout}");
+    let cells = std::fs::read_to_string(out.join("cells.csv")).expect("cells.csv");
+    assert_eq!(cells.lines().count(), 18, "{cells}");
 }

@@ -125,6 +125,9 @@ fn merge(dirs: &[PathBuf], out: Option<PathBuf>) -> ExitCode {
     }
 }
 
+/// Sweeps with more cells than this print where their per-cell rates are instead of the rates.
+const MAX_CELL_LINES: usize = 16;
+
 fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode {
     for w in &o.warnings {
         eprintln!("warning: {w}");
@@ -159,8 +162,17 @@ fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode
         },
         o.wall_time
     );
-    for line in &o.cells {
-        println!("  {line}");
+    // One line per cell for small sweeps; a grid's rates are in cells.csv.
+    if o.cells.len() <= MAX_CELL_LINES {
+        for line in &o.cells {
+            println!("  {line}");
+        }
+    } else {
+        println!(
+            "  {} cells: their success rates and 95 % intervals are in {}",
+            o.cells.len(),
+            out.join("cells.csv").display()
+        );
     }
     println!("{}", out.join("results.csv").display());
     if o.interrupted {
