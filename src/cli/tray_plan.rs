@@ -29,6 +29,7 @@ use crate::control::c3::{Lcs, Projection, C3};
 use crate::log::read_messages;
 use crate::task::c3::tray_mpc_shifted;
 use crate::task::logging::PLAN_TOPIC;
+use crate::task::tray::PlanRecord;
 use nalgebra::{DMatrix, DVector};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -69,12 +70,9 @@ pub struct PlanArgs {
     pub repeat: usize,
 }
 
-/// The state and target of the first plan in the log at `path` (a run folder means its
-/// `run.mcap`) that started at or after `at`, with that plan's message.
-fn logged_plan(
-    path: &Path,
-    at: f64,
-) -> Result<(DVector<f64>, DVector<f64>, serde_json::Value), String> {
+/// The first plan in the log at `path` (a run folder means its `run.mcap`) that started at or
+/// after `at`, with its x0 (knot 0's state) and target state.
+fn logged_plan(path: &Path, at: f64) -> Result<(DVector<f64>, DVector<f64>, PlanRecord), String> {
     let file = if path.is_dir() {
         path.join("run.mcap")
     } else {
@@ -100,39 +98,24 @@ fn logged_plan(
         ));
     };
     let bad = |what: &str| format!("{}: plan at {:?} s: {what}", file.display(), started(m));
-    let k0 = &m["knots"][0];
-    let mut x = DVector::zeros(NX);
-    let fields: [(&str, &[&str], usize); 6] = [
-        ("ee_position", &["x", "y", "z"], 0),
-        ("tray_orientation", &["w", "x", "y", "z"], 3),
-        ("tray_position", &["x", "y", "z"], 7),
-        ("ee_velocity", &["x", "y", "z"], 10),
-        ("tray_angular_velocity", &["x", "y", "z"], 13),
-        ("tray_velocity", &["x", "y", "z"], 16),
-    ];
-    for (field, keys, at) in fields {
-        for (i, k) in keys.iter().enumerate() {
-            x[at + i] = k0[field][k]
-                .as_f64()
-                .ok_or_else(|| bad(&format!("knot 0 has no {field}.{k}")))?;
-        }
+    let plan: PlanRecord = serde_json::from_value(m.clone()).map_err(|e| bad(&e.to_string()))?;
+    let Some(k0) = plan.knots.first() else {
+        return Err(bad("no knots"));
+    };
+    let x = k0.state();
+    if plan.target_state.is_empty() {
+        return Err(bad(
+            "no target_state (a log of an older ctl): give the whole --target instead",
+        ));
     }
-    let target: Vec<f64> = m["target_state"]
-        .as_array()
-        .ok_or_else(|| {
-            bad("no target_state (a log of an older ctl): give the whole --target instead")
-        })?
-        .iter()
-        .map(|v| v.as_f64())
-        .collect::<Option<_>>()
-        .ok_or_else(|| bad("target_state holds a non-number"))?;
-    if target.len() != NX {
+    if plan.target_state.len() != NX {
         return Err(bad(&format!(
             "target_state has {} values, the tray LCS {NX}",
-            target.len()
+            plan.target_state.len()
         )));
     }
-    Ok((x, DVector::from_vec(target), m.clone()))
+    let target = DVector::from_column_slice(&plan.target_state);
+    Ok((x, target, plan))
 }
 
 /// Runs `ctl inspect tray-plan`.
@@ -183,13 +166,13 @@ pub(super) fn run(args: &PlanArgs) -> ExitCode {
     let mut logged = None;
     if let Some(path) = &args.from_log {
         match logged_plan(path, args.at) {
-            Ok((x_log, xd_log, m)) => {
+            Ok((x_log, xd_log, plan)) => {
                 (x, xd) = (x_log, xd_log);
                 logged = Some(json!({
                     "path": path.display().to_string(),
-                    "solve_started": m["solve_started"],
-                    "target": m["target"],
-                    "consensus_residual": m["consensus_residual"],
+                    "solve_started": plan.solve_started,
+                    "target": plan.target,
+                    "consensus_residual": plan.consensus_residual,
                 }));
             }
             Err(e) => {

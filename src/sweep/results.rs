@@ -13,6 +13,7 @@
 
 use super::{Definition, RunSpec};
 use crate::config::lookup;
+use crate::config::SweepParameter;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -163,9 +164,8 @@ pub fn csv(def: &Definition, recs: &[RunRecord]) -> String {
     let mut out = line(&header);
     for r in recs {
         let mut row: Vec<String> = vec![r.run.to_string(), r.cell.to_string()];
-        let values = def.cell_values(r.cell);
-        for (p, &j) in def.parameters.iter().zip(&values) {
-            row.push(p.values.get(j).map(toml_cell).unwrap_or_default());
+        for (_, v, _) in cell_params(def, r.cell) {
+            row.push(v.map(toml_cell).unwrap_or_default());
         }
         row.push(r.trial.to_string());
         row.push(r.seed.to_string());
@@ -240,6 +240,17 @@ pub fn wilson_interval(k: usize, n: usize, z: f64) -> Option<(f64, f64)> {
     Some(((centre - half).max(0.0), (centre + half).min(1.0)))
 }
 
+/// Each parameter of `def` with its value in `cell` and that value's index.
+fn cell_params(
+    def: &Definition,
+    cell: usize,
+) -> impl Iterator<Item = (&SweepParameter, Option<&toml::Value>, usize)> {
+    def.parameters
+        .iter()
+        .zip(def.cell_values(cell))
+        .map(|(p, j)| (p, p.values.get(j), j))
+}
+
 /// Success counts of every cell that has a run in `recs`, in cell order.
 pub fn cell_rates(def: &Definition, recs: &[RunRecord]) -> Vec<CellRate> {
     let mut rates: Vec<CellRate> = (0..def.cells())
@@ -259,9 +270,9 @@ pub fn cell_rates(def: &Definition, recs: &[RunRecord]) -> Vec<CellRate> {
     rates
 }
 
-/// `cells.csv` for `recs`: `cell, <parameters...>, trials, succeeded, success_rate,
-/// success_ci95_low, success_ci95_high`.
-pub fn cells_csv(def: &Definition, recs: &[RunRecord]) -> String {
+/// `cells.csv` for the cells' success counts `rates` ([`cell_rates`]): `cell, <parameters...>,
+/// trials, succeeded, success_rate, success_ci95_low, success_ci95_high`.
+pub fn cells_csv(def: &Definition, rates: &[CellRate]) -> String {
     let mut header: Vec<String> = vec!["cell".into()];
     header.extend(def.parameters.iter().map(|p| p.path.clone()));
     header.extend(
@@ -275,10 +286,10 @@ pub fn cells_csv(def: &Definition, recs: &[RunRecord]) -> String {
         .map(String::from),
     );
     let mut out = line(&header);
-    for c in cell_rates(def, recs) {
+    for c in rates {
         let mut row = vec![c.cell.to_string()];
-        for (p, &j) in def.parameters.iter().zip(&def.cell_values(c.cell)) {
-            row.push(p.values.get(j).map(toml_cell).unwrap_or_default());
+        for (_, v, _) in cell_params(def, c.cell) {
+            row.push(v.map(toml_cell).unwrap_or_default());
         }
         row.push(c.trials.to_string());
         row.push(c.succeeded.to_string());
@@ -291,9 +302,11 @@ pub fn cells_csv(def: &Definition, recs: &[RunRecord]) -> String {
     out
 }
 
-/// The sweep's `summary.json`: its name, the run counts, the success rate over all runs of the
-/// table and per cell, each with its 95 % Wilson interval, and each cell's parameter values.
-pub fn summary_json(def: &Definition, recs: &[RunRecord]) -> serde_json::Value {
+/// The sweep's `summary.json` for the cells' success counts `rates` ([`cell_rates`]) of the
+/// table's runs, `errors` of which could not run: its name, the run counts, the success rate
+/// over all runs and per cell, each with its 95 % Wilson interval, and each cell's parameter
+/// values.
+pub fn summary_json(def: &Definition, rates: &[CellRate], errors: usize) -> serde_json::Value {
     use serde_json::json;
     let rate_json = |c: &CellRate| {
         let (lo, hi) = c
@@ -308,21 +321,16 @@ pub fn summary_json(def: &Definition, recs: &[RunRecord]) -> serde_json::Value {
     };
     let all = CellRate {
         cell: 0,
-        trials: recs.len(),
-        succeeded: recs.iter().filter(|r| success(def, r)).count(),
+        trials: rates.iter().map(|c| c.trials).sum(),
+        succeeded: rates.iter().map(|c| c.succeeded).sum(),
     };
-    let cells: Vec<serde_json::Value> = cell_rates(def, recs)
+    let cells: Vec<serde_json::Value> = rates
         .iter()
         .map(|c| {
             let mut v = rate_json(c);
-            let params: serde_json::Map<String, serde_json::Value> = def
-                .parameters
-                .iter()
-                .zip(&def.cell_values(c.cell))
-                .map(|(p, &j)| {
-                    let value = p
-                        .values
-                        .get(j)
+            let params: serde_json::Map<String, serde_json::Value> = cell_params(def, c.cell)
+                .map(|(p, value, _)| {
+                    let value = value
                         .and_then(|x| serde_json::to_value(x).ok())
                         .unwrap_or(serde_json::Value::Null);
                     (p.path.clone(), value)
@@ -336,7 +344,7 @@ pub fn summary_json(def: &Definition, recs: &[RunRecord]) -> serde_json::Value {
     let mut out = rate_json(&all);
     out["name"] = json!(def.name);
     out["runs"] = json!(def.runs());
-    out["errors"] = json!(recs.iter().filter(|r| r.error.is_some()).count());
+    out["errors"] = json!(errors);
     out["cells"] = json!(cells);
     out
 }
@@ -345,12 +353,9 @@ pub fn summary_json(def: &Definition, recs: &[RunRecord]) -> serde_json::Value {
 /// (95 % CI 64-95 %)`. A parameter value longer than 24 characters is shown by its position
 /// in the parameter's list (`value 2 of 3`).
 pub fn cell_line(def: &Definition, c: &CellRate) -> String {
-    let params: Vec<String> = def
-        .parameters
-        .iter()
-        .zip(&def.cell_values(c.cell))
-        .map(|(p, &j)| {
-            let text = p.values.get(j).map(toml_cell).unwrap_or_default();
+    let params: Vec<String> = cell_params(def, c.cell)
+        .map(|(p, value, j)| {
+            let text = value.map(toml_cell).unwrap_or_default();
             if text.chars().count() > 24 {
                 format!("{} = value {} of {}", p.path, j + 1, p.values.len())
             } else {

@@ -329,17 +329,15 @@ pub fn tabulate(dir: &Path, def: &Definition, recs: &[RunRecord], out: &mut Outc
     out.failed = recs.iter().filter(|r| !results::success(def, r)).count();
     out.errors = recs.iter().filter(|r| r.error.is_some()).count();
     out.missing_metrics = results::missing_metrics(def, recs);
-    out.cells = results::cell_rates(def, recs)
-        .iter()
-        .map(|c| results::cell_line(def, c))
-        .collect();
+    let rates = results::cell_rates(def, recs);
+    out.cells = rates.iter().map(|c| results::cell_line(def, c)).collect();
+    let summary = results::summary_json(def, &rates, out.errors);
     for (name, text) in [
         ("results.csv", results::csv(def, recs)),
-        ("cells.csv", results::cells_csv(def, recs)),
+        ("cells.csv", results::cells_csv(def, &rates)),
         (
             "summary.json",
-            serde_json::to_string_pretty(&results::summary_json(def, recs)).unwrap_or_default()
-                + "\n",
+            serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n",
         ),
     ] {
         let p = dir.join(name);

@@ -55,7 +55,7 @@ use crate::control::osc::{Osc, TickInput};
 use crate::model::constraints::BodyPoint;
 use crate::plant::Observation;
 use nalgebra::{DVector, Vector3};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -75,7 +75,7 @@ struct TimedPlan {
 }
 
 /// A vector (m, m/s, rad/s or N) as logged: named components, as Foxglove's messages have.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Xyz {
     pub x: f64,
     pub y: f64,
@@ -93,7 +93,7 @@ impl Xyz {
 }
 
 /// A unit quaternion as logged (Diss. 3.1.1 order w, x, y, z).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Wxyz {
     pub w: f64,
     pub x: f64,
@@ -105,7 +105,7 @@ pub struct Wxyz {
 /// time the OSC took it into use. Foxglove plots its fields against time, e.g.
 /// `/c3/plan.knots[1].tray_position.z` (where the plan puts the tray one knot ahead) beside
 /// `/state.q.tray_z`, or `/c3/plan.knots[0].normal_force.ee_1`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanRecord {
     /// Simulated (or robot) time at which the solve started from its x₀ (s).
     pub solve_started: f64,
@@ -115,7 +115,8 @@ pub struct PlanRecord {
     pub target: usize,
     /// The MPC's target state x_des of that solve (19 values in the LCS order of Diss. 5.4.1,
     /// before the 5.7.6 quaternion handling): with knot 0's state (the solve's x₀), what
-    /// `ctl inspect tray-plan --from-log` solves again.
+    /// `ctl inspect tray-plan --from-log` solves again. Empty in logs of older versions.
+    #[serde(default)]
     pub target_state: Vec<f64>,
     /// True if a sub-problem failed and this is the solver's fallback plan.
     pub fallback: bool,
@@ -130,7 +131,7 @@ pub struct PlanRecord {
 /// OSC tracks as λ_ee (eq. 5.13) and each contact's planned normal force. With
 /// `end_on_qp_step = false` the force and the contact forces are the last projection's, the
 /// states the final QP's (c3.md 2.5).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanKnotRecord {
     /// Knot time (s).
     pub t: f64,
@@ -147,6 +148,27 @@ pub struct PlanKnotRecord {
     pub normal_force: BTreeMap<String, f64>,
     /// The final QP's normal forces, the same contacts (N): the forces behind its states.
     pub normal_force_qp: BTreeMap<String, f64>,
+}
+
+impl PlanKnotRecord {
+    /// The knot's LCS state (Diss. 5.4.1 order, `NX` values), the inverse of how
+    /// [`PlanRecord`] writes it.
+    pub fn state(&self) -> DVector<f64> {
+        let mut x = DVector::zeros(NX);
+        for (i, p) in [
+            (0, &self.ee_position),
+            (7, &self.tray_position),
+            (NQ, &self.ee_velocity),
+            (NQ + 3, &self.tray_angular_velocity),
+            (NQ + 6, &self.tray_velocity),
+        ] {
+            x.fixed_rows_mut::<3>(i).copy_from_slice(&[p.x, p.y, p.z]);
+        }
+        let q = &self.tray_orientation;
+        x.fixed_rows_mut::<4>(3)
+            .copy_from_slice(&[q.w, q.x, q.y, q.z]);
+        x
+    }
 }
 
 impl PlanRecord {
@@ -389,8 +411,7 @@ pub struct TrayController {
     // Statistics.
     /// Wall time (s) and solver (index into `projections`) of each solve.
     solve_wall: Vec<(f64, usize)>,
-    /// The solver and the target of the solve in flight.
-    solving_with: usize,
+    /// The target of the solve in flight (its solver is that target's).
     solving_target: usize,
     /// The projection name of each of the MPC's solvers.
     projections: Vec<String>,
@@ -647,7 +668,6 @@ pub fn build(
         next_solve_at: 0.0,
         tau_bar: 0.0,
         solve_wall: Vec::new(),
-        solving_with: 0,
         solving_target: 0,
         projections: projection_names,
         plans_used: 0,
@@ -731,7 +751,6 @@ impl TrayController {
     fn start_solve(&mut self, t: f64, mut x: DVector<f64>) {
         self.predict(t, &mut x);
         self.last_x0 = Some(x.clone());
-        self.solving_with = self.targets[self.current].solver;
         self.solving_target = self.current;
         let mpc = match &mut self.planner {
             Planner::Inline(mpc) => mpc,
@@ -789,7 +808,8 @@ impl TrayController {
     /// plan is available `latency` s after `t`: the filtered solve time τ̄, the next solve's
     /// time and the plan, time-parameterised from `t + τ̄` (5.5.4).
     fn finish_solve(&mut self, t: f64, wall: f64, latency: f64, result: SolveResult) {
-        self.solve_wall.push((wall, self.solving_with));
+        self.solve_wall
+            .push((wall, self.targets[self.solving_target].solver));
         let alpha = self.cfg.solve_time_filter_alpha;
         self.tau_bar = if self.tau_bar <= 0.0 {
             latency

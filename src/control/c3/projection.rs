@@ -241,6 +241,9 @@ impl KnotProjector {
         // rows inactive there, so its solve continues from the parent's optimum.
         let mut stack: Vec<(Vec<Pair>, Option<Rc<DiagonalQpState>>)> =
             vec![(vec![Pair::Relaxed; m], None)];
+        // A node's optimum and its gaps, in buffers kept across the nodes.
+        let mut d = DVector::zeros(zw.len());
+        let (mut gap, mut scratch) = (DVector::zeros(m), GapScratch::new(m));
         while let Some((pairs, parent)) = stack.pop() {
             self.set_node_diagonal(&knot.c, big_m, &pairs);
             nodes += 1;
@@ -254,14 +257,14 @@ impl KnotProjector {
             if status != DiagonalStatus::Solved {
                 continue;
             }
-            let d = DVector::from_column_slice(self.node.x());
+            d.copy_from_slice(self.node.x());
             let obj: f64 = (0..d.len()).map(|j| w[j] * (d[j] - zw[j]).powi(2)).sum();
             if let Some((_, b)) = &best {
                 if obj >= *b - 1e-12 * b.abs().max(1e-300) {
                     continue;
                 }
             }
-            let gap = gap_of(knot, &d);
+            gap_into(knot, &d, &mut scratch, &mut gap);
             // Branch on the relaxed pair whose nearer side is farthest (the score above).
             let mut worst: Option<(usize, f64)> = None;
             for j in 0..m {
@@ -277,7 +280,7 @@ impl KnotProjector {
                 }
             }
             match worst {
-                None => best = Some((d, obj)),
+                None => best = Some((d.clone(), obj)),
                 Some((j, _)) => {
                     let state = Some(Rc::new(self.node.save()));
                     let mut a = (pairs.clone(), state.clone());
@@ -435,12 +438,39 @@ fn node_bounds(c: &DVector<f64>, big_m: f64, pairs: &[Pair], mut set: impl FnMut
 
 /// gap = E x + F λ + H u + c of δ = [x; λ; u].
 fn gap_of(knot: &LcsKnot, d: &DVector<f64>) -> DVector<f64> {
+    let m = knot.dims().1;
+    let mut gap = DVector::zeros(m);
+    gap_into(knot, d, &mut GapScratch::new(m), &mut gap);
+    gap
+}
+
+/// The products E x, F λ and H u of [`gap_into`], kept between calls.
+struct GapScratch {
+    ex: DVector<f64>,
+    fl: DVector<f64>,
+    hu: DVector<f64>,
+}
+
+impl GapScratch {
+    fn new(m: usize) -> Self {
+        GapScratch {
+            ex: DVector::zeros(m),
+            fl: DVector::zeros(m),
+            hu: DVector::zeros(m),
+        }
+    }
+}
+
+/// [`gap_of`] into `gap` without allocating, with the arithmetic of [`LcsKnot::gap`] (each
+/// product whole, then ((E x + F λ) + H u) + c), so the values are the same to the bit.
+fn gap_into(knot: &LcsKnot, d: &DVector<f64>, s: &mut GapScratch, gap: &mut DVector<f64>) {
     let (n, m, k) = knot.dims();
-    knot.gap(
-        &d.rows(0, n).into_owned(),
-        &d.rows(n, m).into_owned(),
-        &d.rows(n + m, k).into_owned(),
-    )
+    knot.E.mul_to(&d.rows(0, n), &mut s.ex);
+    knot.F.mul_to(&d.rows(n, m), &mut s.fl);
+    knot.H.mul_to(&d.rows(n + m, k), &mut s.hu);
+    for i in 0..m {
+        gap[i] = s.ex[i] + s.fl[i] + s.hu[i] + knot.c[i];
+    }
 }
 
 /// The MIQP projection by enumerating all 2^m modes (one QP each, big-M bounds and variable
