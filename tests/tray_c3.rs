@@ -493,7 +493,8 @@ fn a_second_solver_in_the_tray_mpc_keeps_its_own_warm_starts() {
     assert!(both.select(2).is_err());
 }
 
-/// `[c3.model] contact_cutoff` of gains/tray_c3_sim.toml (5 cm): the MIQP plan for a tray
+/// `[c3.model] contact_cutoff` (5 cm, as gains/tray_c3_sim.toml had it from the study's ninth to
+/// its fifteenth round; the closed loop no longer needs it there): the MIQP plan for a tray
 /// lifted 11 cm above its supports, resting off-centre on the plate (where the closed loop's
 /// MIQP lift stalled, docs/studies/tray/README.md, "Ninth round"), puts force on the far
 /// supports without the cutoff, made complementary by moving the projection's copy of the
@@ -532,12 +533,12 @@ fn the_contact_cutoff_removes_the_phantom_support_forces_of_a_lifted_tray() {
         }
         (support, plate0)
     };
-    let g = gains("tray_c3_sim.toml");
-    assert_eq!(g.model.as_ref().unwrap().contact_cutoff, Some(0.05));
+    let without = gains("tray_c3_sim.toml");
+    assert_eq!(without.model.as_ref().unwrap().contact_cutoff, None);
+    let mut g = without.clone();
+    g.model.as_mut().unwrap().contact_cutoff = Some(0.05);
     let (support, plate) = forces(&g);
     assert_eq!(support, 0.0, "with the cutoff");
-    let mut without = g.clone();
-    without.model.as_mut().unwrap().contact_cutoff = None;
     let (support_without, plate_without) = forces(&without);
     assert!(
         support_without > 0.5,

@@ -390,11 +390,24 @@ fn tray_model_section_is_checked() {
     assert!(msgs.contains("tray_supports"), "{msgs}");
     assert!(msgs.contains("ee_mass"), "{msgs}");
     assert!(msgs.contains("tray_bad.toml"), "{msgs}");
-    // The contact cutoff: Table 5.3 has none, the re-tuned file 5 cm; it must be positive.
+    // The contact cutoff: neither shipped file has one (the re-tuned file dropped its 5 cm in
+    // the study's fifteenth round); one given is read in metres, and it must be positive.
     assert_eq!(m.contact_cutoff, None);
     let sim = load_gains(repo("gains/tray_c3_sim.toml")).expect("valid");
     let cutoff = sim.c3.and_then(|c| c.model).and_then(|m| m.contact_cutoff);
-    assert_eq!(cutoff, Some(0.05));
+    assert_eq!(cutoff, None);
+    let robot = format!(
+        "robot = {:?}",
+        repo("robots/panda_plate.toml").display().to_string()
+    );
+    let five = text
+        .replace("robot = \"../robots/panda_plate.toml\"", &robot)
+        .replace("[c3.model]\n", "[c3.model]\ncontact_cutoff = 0.05\n");
+    assert_eq!(five.matches("contact_cutoff").count(), 1);
+    assert!(five.contains(&robot), "{robot}");
+    std::fs::write(&path, five).expect("write");
+    let cutoff = load_gains(&path).expect("valid").c3.and_then(|c| c.model);
+    assert_eq!(cutoff.and_then(|m| m.contact_cutoff), Some(0.05));
     let bad = text.replace("[c3.model]\n", "[c3.model]\ncontact_cutoff = 0\n");
     assert_ne!(bad, text);
     std::fs::write(&path, bad).expect("write");
