@@ -430,3 +430,36 @@ linspace = [0.6, 0.8, 17]
     let cells = std::fs::read_to_string(out.join("cells.csv")).expect("cells.csv");
     assert_eq!(cells.lines().count(), 18, "{cells}");
 }
+
+/// `sweeps/tray_retrieve_pushes.toml` (Diss. 5.7.5) makes its push in `set` and varies its
+/// start and force with indexed parameter paths into that list: every cell's task must have
+/// exactly the one push, on the tray, with that cell's values (a parameter applied before
+/// `set`, or a `set` list appended to instead of replaced, would give every cell the zero
+/// push of `set` or two pushes).
+#[test]
+fn the_push_sweep_gives_each_cell_its_own_push() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let plan = ctl::sweep::Plan::load(&root.join("sweeps/tray_retrieve_pushes.toml"))
+        .expect("the sweep loads");
+    let def = &plan.definition;
+    assert_eq!((def.cells(), def.trials), (12, 10));
+    let mut seen = Vec::new();
+    for cell in 0..def.cells() {
+        let spec = def.run(cell * def.trials as usize + 3);
+        assert_eq!((spec.cell, spec.seed), (cell, 503));
+        let task = ctl::config::load_task(&plan.config.task, &def.overrides(&spec))
+            .expect("the cell's task loads");
+        let pushes = &task.task.perturbations;
+        assert_eq!(pushes.len(), 1, "cell {cell}");
+        let p = &pushes[0];
+        assert_eq!((p.frame.as_str(), p.duration), ("tray", 0.2), "cell {cell}");
+        assert_eq!((p.force[0], p.force[2]), (0.0, 0.0), "cell {cell}");
+        assert!(p.force[1].abs() >= 2.0, "cell {cell}: {:?}", p.force);
+        seen.push((p.start, p.force[1]));
+    }
+    let want: Vec<(f64, f64)> = [5.0, 11.5]
+        .iter()
+        .flat_map(|&t| [2.0, -2.0, 4.0, -4.0, 6.0, -6.0].map(|f| (t, f)))
+        .collect();
+    assert_eq!(seen, want);
+}
