@@ -252,6 +252,9 @@ fn the_run_log_records_every_plan_on_c3_plan() {
         "support_3",
     ];
     let f = |v: &serde_json::Value| v.as_f64().expect("a number");
+    let floats = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array().expect("an array").iter().map(f).collect()
+    };
     for (i, m) in msgs.iter().enumerate() {
         let p = &m.value;
         let (started, from) = (f(&p["solve_started"]), f(&p["used_from"]));
@@ -307,13 +310,7 @@ fn the_run_log_records_every_plan_on_c3_plan() {
     let mut target1 = vec![0.0; 19];
     target1[..10].copy_from_slice(&[0.45, 0.0, 0.475, 1.0, 0.0, 0.0, 0.0, 0.45, 0.0, 0.49]);
     for m in &msgs {
-        let ts: Vec<f64> = m.value["target_state"]
-            .as_array()
-            .expect("target_state")
-            .iter()
-            .map(f)
-            .collect();
-        assert_eq!(ts, target1);
+        assert_eq!(floats(&m.value["target_state"]), target1);
     }
 
     // `ctl inspect tray-plan --from-log` solves again from the x0 and toward the target of the
@@ -361,23 +358,10 @@ fn the_run_log_records_every_plan_on_c3_plan() {
         want.extend(keys.iter().map(|c| f(&k[field][c])));
     }
     want[16] = 0.01; // the --x0 change
-    let x0: Vec<f64> = out["x0"].as_array().unwrap().iter().map(f).collect();
-    assert_eq!(x0, want);
-    let ts: Vec<f64> = out["target_state"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(f)
-        .collect();
-    assert_eq!(ts, target1);
+    assert_eq!(floats(&out["x0"]), want);
+    assert_eq!(floats(&out["target_state"]), target1);
     // The re-solved plan starts at that x0 and moves the end effector within its bounds.
-    let first: Vec<f64> = out["knots"][0]["x"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(f)
-        .collect();
-    assert_eq!(first, want);
+    assert_eq!(floats(&out["knots"][0]["x"]), want);
     let (code, _, err) = inspect(&["--at", "5"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("no plan started at or after 5 s"), "{err}");

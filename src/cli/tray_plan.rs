@@ -31,6 +31,7 @@ use crate::task::c3::tray_mpc_shifted;
 use crate::task::logging::PLAN_TOPIC;
 use crate::task::tray::PlanRecord;
 use nalgebra::{DMatrix, DVector};
+use serde::Deserialize;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -98,7 +99,7 @@ fn logged_plan(path: &Path, at: f64) -> Result<(DVector<f64>, DVector<f64>, Plan
         ));
     };
     let bad = |what: &str| format!("{}: plan at {:?} s: {what}", file.display(), started(m));
-    let plan: PlanRecord = serde_json::from_value(m.clone()).map_err(|e| bad(&e.to_string()))?;
+    let plan = PlanRecord::deserialize(m).map_err(|e| bad(&e.to_string()))?;
     let Some(k0) = plan.knots.first() else {
         return Err(bad("no knots"));
     };

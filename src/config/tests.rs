@@ -406,8 +406,8 @@ fn tray_model_section_is_checked() {
     assert_eq!(five.matches("contact_cutoff").count(), 1);
     assert!(five.contains(&robot), "{robot}");
     std::fs::write(&path, five).expect("write");
-    let cutoff = load_gains(&path).expect("valid").c3.and_then(|c| c.model);
-    assert_eq!(cutoff.and_then(|m| m.contact_cutoff), Some(0.05));
+    let model = load_gains(&path).expect("valid").c3.and_then(|c| c.model);
+    assert_eq!(model.and_then(|m| m.contact_cutoff), Some(0.05));
     let bad = text.replace("[c3.model]\n", "[c3.model]\ncontact_cutoff = 0\n");
     assert_ne!(bad, text);
     std::fs::write(&path, bad).expect("write");
