@@ -492,12 +492,14 @@ fn the_re_tuned_retrieval_reaches_the_first_target() {
 /// The whole sequence of `tasks/tray_retrieve.toml`, end to end, on one perturbed start (seed
 /// 42: tray shifted by up to 1 cm and 0.05 rad, as in the sweeps): retrieve (C3+), hold 0.5
 /// s, lift (MIQP), hold 3 s, carry over the supports (MIQP), place back on them (C3+), without
-/// dropping the tray; the lift where the retrieve left the tray, the carry keeping the plate's
-/// offset (`xy`). Measured: all four targets, at 6.0, 7.3, 10.7 and 12.6 s, target 1 within
-/// 1.4 cm, the place within 3.6 cm. 54 of 60 perturbed trials complete within the task's 30 s
-/// (docs/studies/tray/README.md, "Twelfth round"), so this seed is one of the successes, not a
-/// typical run; it completes with 3, 12 and 24 points on the simulated plate. Like the test
-/// above it moves with any change of the plans and must then be re-picked from a seed loop.
+/// dropping the tray; the lift where the retrieve left the tray, the carry and the place
+/// keeping the plate's offset (`xy`). Measured: all four targets, at 6.0, 7.4, 10.8 and 12.1 s,
+/// target 1 within 1.4 cm, the place within 1.3 cm (with the place's written plate target
+/// [0.6, 0]: 12.6 s and 3.6 cm). 56 of 60 perturbed trials complete within the task's 30 s
+/// (docs/studies/tray/README.md, "Sixteenth round"), so this seed is one of the successes, not
+/// a typical run (before the place kept the offset it also completed with 3, 12 and 24 points
+/// on the simulated plate). Like the test above it moves with any change of the plans and must
+/// then be re-picked from a seed loop.
 #[test]
 fn a_perturbed_retrieval_completes_the_table_5_1_sequence() {
     let ov = vec![
@@ -556,8 +558,16 @@ fn a_perturbed_retrieval_completes_the_table_5_1_sequence() {
         carry_ee[0] < 0.60 && carry_ee[0] >= 0.4 && carry_ee[2] == 0.590,
         "{t}"
     );
-    // The place is as written.
-    assert_eq!(xyz(3, "ee"), vec![0.60, 0.0, 0.475]);
+    // The place (xy = "keep_offset"): the tray's target as written; the plate's is Table 5.1's
+    // [0.6, 0] moved by the tray's offset on the plate when the place is given, so it is not
+    // the written y, and its x is inside the workspace (at most 0.6).
+    let (place, place_ee) = (xyz(3, "tray"), xyz(3, "ee"));
+    assert_eq!(place, vec![0.70, 0.0, 0.490]);
+    assert!(
+        place_ee[0] <= 0.60 && place_ee[0] >= 0.4 && place_ee[2] == 0.475,
+        "{t}"
+    );
+    assert!(place_ee[1] != 0.0 && place_ee[1].abs() <= 0.1, "{t}");
 }
 
 /// `tasks/tray_rotate.toml` (Diss. 5.7.6, re-tuned gains/tray_wall_c3_sim.toml) turns the tray
