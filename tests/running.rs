@@ -7,6 +7,9 @@ use ctl::config::load_task;
 use ctl::task::run::{simulate, RunOptions};
 use std::path::Path;
 
+#[path = "support/cli_run.rs"]
+mod cli_run;
+
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
@@ -115,23 +118,10 @@ fn run_section_errors_name_the_field() {
 #[test]
 fn plot_speed_tabulates_the_runs_speed_series() {
     use std::process::Command;
-    let dir = std::env::temp_dir().join(format!("ctl-plot-speed-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let exe = env!("CARGO_BIN_EXE_ctl");
-    let o = Command::new(exe)
-        .args(["run", "--quiet", "--duration", "1.0", "--out"])
-        .arg(&dir)
-        .arg(root().join("tasks/run.toml"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let run_dir = String::from_utf8_lossy(&o.stdout)
-        .trim()
-        .lines()
-        .last()
-        .unwrap()
-        .to_string();
+    let (dir, run_dir) =
+        cli_run::short_run("ctl-plot-speed", &root().join("tasks/run.toml"), "1.0");
+    let run_dir = run_dir.display().to_string();
+    let exe = cli_run::exe();
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(Path::new(&run_dir).join("summary.json")).unwrap(),
     )

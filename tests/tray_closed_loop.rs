@@ -14,6 +14,9 @@ use ctl::task::controller::Controller;
 use ctl::task::{build_sim_model, build_world, initial_state, tray};
 use nalgebra::Vector3;
 
+#[path = "support/cli_run.rs"]
+mod cli_run;
+
 fn task_path() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/tray_retrieve.toml")
 }
@@ -726,4 +729,115 @@ fn object_tracking_is_what_the_controller_sees() {
     assert!(held_true - rest_true > 0.01, "the push slides the tray");
     // The t = 0 sample: the tray's start, x = 0.7 in tasks/tray_retrieve.toml.
     assert!((held_seen - 0.7).abs() < 1e-9, "held at the t = 0 sample");
+}
+
+/// `ctl plot-tray` (the analogue of Diss. Figs. 5.9 / 5.11) samples a tray run's log: its CSV has
+/// a row every `--every` seconds and one at the last message; the tray's last row is the
+/// summary's final position (the last control tick is one step before the last `/state`); the
+/// tray starts level (angle 0 from neutral); the targets are the summary's; the end effector
+/// starts at the arm's home plate centre and its reference (the plan's q_ee(t)) is logged from
+/// the first tick. A run folder without a tray
+/// report, or without its log, is refused with a message naming the file.
+#[test]
+fn plot_tray_samples_the_run_log() {
+    use std::process::Command;
+    let (dir, run_dir) = cli_run::short_run("ctl-plot-tray", &task_path(), "1.0");
+    let exe = cli_run::exe();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("summary.json")).unwrap())
+            .unwrap();
+    let t = &summary["controller"]["tray"];
+    let v3 = |v: &serde_json::Value| -> Vec<f64> {
+        v.as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap())
+            .collect()
+    };
+    let csv = dir.join("t.csv");
+    let o = Command::new(exe)
+        .arg("plot-tray")
+        .arg(&run_dir)
+        .args(["--every", "0.05", "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let png = run_dir.join("tray.png");
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header.len(), 17);
+    assert_eq!(&header[..4], &["t", "tray_x", "tray_y", "tray_z"]);
+    assert_eq!(&header[7..10], &["ee_x", "ee_y", "ee_z"]);
+    assert_eq!(header[16], "tray_angle_deg");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    // 0.001, 0.051, ..., 0.951 and the last message at 1.0.
+    assert_eq!(rows.len(), 21, "{} rows", rows.len());
+    for w in rows.windows(2) {
+        assert!(w[1][0] > w[0][0], "times increase: {} {}", w[0][0], w[1][0]);
+    }
+    assert!((rows.last().unwrap()[0] - 1.0).abs() < 1e-9);
+    let last = rows.last().unwrap();
+    for (c, f) in v3(&t["final_tray_position"]).iter().enumerate() {
+        assert!(
+            (last[1 + c] - f).abs() < 1e-3,
+            "tray {c}: {} vs {f}",
+            last[1 + c]
+        );
+    }
+    // The tray starts level (neutral) and stays nearly so in the first second.
+    assert!(
+        rows[0][16].abs() < 0.1 && last[16] < 5.0,
+        "{} {}",
+        rows[0][16],
+        last[16]
+    );
+    let (tray_target, ee_target) = (v3(&t["targets"][0]["tray"]), v3(&t["targets"][0]["ee"]));
+    for r in &rows {
+        for c in 0..3 {
+            assert!((r[4 + c] - tray_target[c]).abs() < 1e-6);
+            assert!((r[13 + c] - ee_target[c]).abs() < 1e-6);
+            assert!(
+                r[10 + c].is_finite(),
+                "the reference is logged from the start"
+            );
+        }
+    }
+    // The home pose's plate centre (tasks/tray_retrieve.toml: [0.553, -0.002, 0.452]).
+    let home = [0.553, -0.002, 0.452];
+    for c in 0..3 {
+        assert!(
+            (rows[0][7 + c] - home[c]).abs() < 1e-3,
+            "{:?}",
+            &rows[0][7..10]
+        );
+    }
+    // The error `ctl plot-tray` gives for a folder.
+    let refused = |folder: &std::path::Path| {
+        let o = Command::new(exe)
+            .arg("plot-tray")
+            .arg(folder)
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    // Not a tray run: no controller.tray.
+    let other = dir.join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("summary.json"), r#"{"controller": {}}"#).unwrap();
+    let err = refused(&other);
+    assert!(
+        err.contains("summary.json") && err.contains("controller.tray.targets"),
+        "{err}"
+    );
+    // The tray report without its log.
+    std::fs::copy(run_dir.join("summary.json"), other.join("summary.json")).unwrap();
+    let err = refused(&other);
+    assert!(err.contains("run.mcap"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

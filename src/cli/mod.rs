@@ -7,6 +7,7 @@ mod convert;
 mod endpoint;
 mod inspect;
 mod plot_speed;
+mod plot_tray;
 mod run;
 mod run_lcs;
 mod sweep;
@@ -39,6 +40,8 @@ enum Command {
     Inspect(inspect::InspectCommand),
     /// Plot the running speed study (Diss. Fig. 4.15) from running tasks' runs.
     PlotSpeed(plot_speed::PlotSpeedArgs),
+    /// Plot a tray run's trajectories (Diss. Figs. 5.9, 5.11): tray, end effector, targets.
+    PlotTray(plot_tray::PlotTrayArgs),
     /// Convert a decoded dairlib DIRCON trajectory (JSON) into the project's format.
     ConvertTrajectory(convert::ConvertArgs),
 }
@@ -54,5 +57,6 @@ pub fn main() -> ExitCode {
         Command::Inspect(cmd) => inspect::run(cmd),
         Command::ConvertTrajectory(args) => convert::run(args),
         Command::PlotSpeed(args) => plot_speed::run(args),
+        Command::PlotTray(args) => plot_tray::run(args),
     }
 }

@@ -67,7 +67,8 @@ pub use message::{
     RobotDescription, State, StateLayout, StateSample, Time, TimeSample,
 };
 pub use read::{
-    read_log, read_messages, AttachmentReport, ChannelReport, LogReport, LoggedMessage,
+    for_each_message, read_log, read_messages, AttachmentReport, ChannelReport, LogReport,
+    LoggedMessage,
 };
 pub use recorder::{Channel, Compression, RecordStats, Recorder, RecorderOptions};
 

@@ -5,7 +5,8 @@
 //! needs neither the summary nor the footer. A file whose writer was killed is read up to its
 //! last complete record; [`LogReport::finished`] is then false and [`LogReport::stopped`] says
 //! why reading ended. It reads the whole file once and keeps message payloads only where asked
-//! ([`read_messages`]).
+//! ([`read_messages`]), or hands each to a callback that keeps what it needs
+//! ([`for_each_message`], e.g. a few numbers of every `/osc` message of a long run).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -108,14 +109,31 @@ pub fn read_log(path: impl AsRef<Path>) -> Result<LogReport, LogError> {
 /// valid JSON.
 pub fn read_messages(path: impl AsRef<Path>, topic: &str) -> Result<Vec<LoggedMessage>, LogError> {
     let mut messages = Vec::new();
-    scan(path.as_ref(), |channel, log_time, data| {
-        if channel.topic == topic {
-            let value = serde_json::from_slice(data).map_err(LogError::Json)?;
-            messages.push(LoggedMessage { log_time, value });
-        }
+    for_each_message(path, &[topic], |_, log_time, value| {
+        messages.push(LoggedMessage { log_time, value });
         Ok(())
     })?;
     Ok(messages)
+}
+
+/// Parses every message on one of `topics` and hands it to `f` (topic, log time in ns, value)
+/// in file order, keeping none of them (lenient, as [`read_log`]), so a long log's large
+/// messages can be reduced to a few numbers each.
+///
+/// # Errors
+/// As [`read_messages`], and whatever `f` returns.
+pub fn for_each_message(
+    path: impl AsRef<Path>,
+    topics: &[&str],
+    mut f: impl FnMut(&str, u64, Value) -> Result<(), LogError>,
+) -> Result<LogReport, LogError> {
+    scan(path.as_ref(), |channel, log_time, data| {
+        if topics.contains(&channel.topic.as_str()) {
+            let value = serde_json::from_slice(data).map_err(LogError::Json)?;
+            f(&channel.topic, log_time, value)?;
+        }
+        Ok(())
+    })
 }
 
 /// Walks every record of the file, building the report and calling `on_message` per message.

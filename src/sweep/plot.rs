@@ -318,35 +318,54 @@ pub fn draw_lines(
     y_label: &str,
     series: &[Series],
 ) -> Result<(), String> {
+    let panel = Panel {
+        y_label,
+        series,
+        from_zero: true,
+    };
+    draw_panels(path, title, x_label, &[panel])
+}
+
+/// One panel of [`draw_panels`]: its y-axis label and lines.
+#[derive(Debug, Clone, Copy)]
+pub struct Panel<'a> {
+    /// The y-axis label.
+    pub y_label: &'a str,
+    /// The lines.
+    pub series: &'a [Series],
+    /// Start the y axis at 0 when the data are non-negative (else it spans the data).
+    pub from_zero: bool,
+}
+
+/// Draws `panels` stacked over one shared x axis (its range from all panels' data), each with
+/// its own y range and legend, to `path` (PNG). Used for the tray runs' trajectories (Diss.
+/// Figs. 5.9, 5.11: one panel per coordinate).
+pub fn draw_panels(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    panels: &[Panel],
+) -> Result<(), String> {
     register_font();
-    let (w, h) = (900i32, 520i32);
+    let n = panels.len().max(1) as i32;
     let (left, right, top, bottom) = (80, 30, 60, 70);
-    let (gw, gh) = (w - left - right, h - top - bottom);
-    let pts = || series.iter().flat_map(|s| s.points.iter());
+    let (gh, gap) = if n == 1 { (390, 0) } else { (300, 44) };
+    let w = 900i32;
+    let h = top + n * gh + (n - 1) * gap + bottom;
+    let gw = w - left - right;
+    let finite = |p: &&(f64, f64)| p.0.is_finite() && p.1.is_finite();
     let (mut x0, mut x1) = (f64::INFINITY, f64::NEG_INFINITY);
-    let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
-    for &(x, y) in pts().filter(|p| p.0.is_finite() && p.1.is_finite()) {
-        (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+    for &(x, _) in panels
+        .iter()
+        .flat_map(|p| p.series.iter().flat_map(|s| s.points.iter()))
+        .filter(finite)
+    {
+        (x0, x1) = (x0.min(x), x1.max(x));
     }
     if x0.partial_cmp(&x1) != Some(std::cmp::Ordering::Less) {
         (x0, x1) = (0.0, 1.0);
     }
-    if y0
-        .partial_cmp(&y1)
-        .is_none_or(|o| o == std::cmp::Ordering::Greater)
-    {
-        (y0, y1) = (0.0, 1.0);
-    }
-    if y0 >= 0.0 {
-        y0 = 0.0;
-    }
-    let pad = 0.05 * (y1 - y0).max(1e-9);
-    y1 += pad;
-    if y0 < 0.0 {
-        y0 -= pad;
-    }
     let px = |x: f64| left + ((x - x0) / (x1 - x0) * gw as f64).round() as i32;
-    let py = |y: f64| top + gh - ((y - y0) / (y1 - y0) * gh as f64).round() as i32;
     let root = BitMapBackend::new(path, (w as u32, h as u32)).into_drawing_area();
     let e = |e: DrawingAreaErrorKind<_>| format!("drawing {}: {e}", path.display());
     root.fill(&WHITE).map_err(e)?;
@@ -362,7 +381,6 @@ pub fn draw_lines(
         style(17.0, centre),
     ))
     .map_err(e)?;
-    // Grid, ticks and frame.
     let ticks = |a: f64, b: f64| {
         let raw = (b - a) / 6.0;
         let mag = 10f64.powf(raw.log10().floor());
@@ -374,94 +392,123 @@ pub fn draw_lines(
         let mut v = (a / step).ceil() * step;
         let mut out = Vec::new();
         while v <= b + 1e-9 * step {
-            out.push(v);
+            // Not "-0" for a tick that only rounding put below zero.
+            out.push(if v.abs() < 1e-9 * step { 0.0 } else { v });
             v += step;
         }
         out
     };
     let grey = RGBColor(225, 225, 225);
-    for x in ticks(x0, x1) {
-        root.draw(&PathElement::new(
-            vec![(px(x), top), (px(x), top + gh)],
-            grey,
+    for (k, panel) in panels.iter().enumerate() {
+        let top = top + k as i32 * (gh + gap);
+        let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &(_, y) in panel
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(finite)
+        {
+            (y0, y1) = (y0.min(y), y1.max(y));
+        }
+        if y0
+            .partial_cmp(&y1)
+            .is_none_or(|o| o == std::cmp::Ordering::Greater)
+        {
+            (y0, y1) = (0.0, 1.0);
+        }
+        if panel.from_zero && y0 >= 0.0 {
+            y0 = 0.0;
+        }
+        let pad = 0.05 * (y1 - y0).max(1e-9);
+        y1 += pad;
+        if y0 < 0.0 || !panel.from_zero {
+            y0 -= pad;
+        }
+        let py = |y: f64| top + gh - ((y - y0) / (y1 - y0) * gh as f64).round() as i32;
+        // Grid, ticks and frame.
+        for x in ticks(x0, x1) {
+            root.draw(&PathElement::new(
+                vec![(px(x), top), (px(x), top + gh)],
+                grey,
+            ))
+            .map_err(e)?;
+            root.draw(&Text::new(
+                short(x, x1 - x0),
+                (px(x), top + gh + 6),
+                style(12.0, Pos::new(HPos::Center, VPos::Top)),
+            ))
+            .map_err(e)?;
+        }
+        for y in ticks(y0, y1) {
+            root.draw(&PathElement::new(
+                vec![(left, py(y)), (left + gw, py(y))],
+                grey,
+            ))
+            .map_err(e)?;
+            root.draw(&Text::new(
+                short(y, y1 - y0),
+                (left - 6, py(y)),
+                style(12.0, Pos::new(HPos::Right, VPos::Center)),
+            ))
+            .map_err(e)?;
+        }
+        root.draw(&Rectangle::new(
+            [(left, top), (left + gw, top + gh)],
+            BLACK.stroke_width(1),
         ))
         .map_err(e)?;
         root.draw(&Text::new(
-            short(x, x1 - x0),
-            (px(x), top + gh + 6),
-            style(12.0, Pos::new(HPos::Center, VPos::Top)),
+            panel.y_label.to_owned(),
+            (18, top + gh / 2),
+            style(14.0, centre).transform(FontTransform::Rotate270),
         ))
         .map_err(e)?;
+        // Lines (dashed: every other segment of ~8 px), then the legend.
+        for s in panel.series {
+            let line: Vec<(i32, i32)> = s
+                .points
+                .iter()
+                .filter(finite)
+                .map(|&(x, y)| (px(x), py(y)))
+                .collect();
+            if s.dashed {
+                let mut acc = 0.0;
+                for seg in line.windows(2) {
+                    let (a, b) = (seg[0], seg[1]);
+                    let len = (((b.0 - a.0).pow(2) + (b.1 - a.1).pow(2)) as f64).sqrt();
+                    if (acc / 8.0) as i64 % 2 == 0 {
+                        root.draw(&PathElement::new(vec![a, b], s.color.stroke_width(2)))
+                            .map_err(e)?;
+                    }
+                    acc += len.max(1.0);
+                }
+            } else {
+                root.draw(&PathElement::new(line, s.color.stroke_width(2)))
+                    .map_err(e)?;
+            }
+        }
+        for (i, s) in panel.series.iter().enumerate() {
+            let y = top + 14 + 20 * i as i32;
+            let x = left + 14;
+            root.draw(&PathElement::new(
+                vec![(x, y), (x + 28, y)],
+                s.color.stroke_width(if s.dashed { 1 } else { 2 }),
+            ))
+            .map_err(e)?;
+            root.draw(&Text::new(
+                s.label.clone(),
+                (x + 36, y),
+                style(13.0, Pos::new(HPos::Left, VPos::Center)),
+            ))
+            .map_err(e)?;
+        }
     }
-    for y in ticks(y0, y1) {
-        root.draw(&PathElement::new(
-            vec![(left, py(y)), (left + gw, py(y))],
-            grey,
-        ))
-        .map_err(e)?;
-        root.draw(&Text::new(
-            short(y, y1 - y0),
-            (left - 6, py(y)),
-            style(12.0, Pos::new(HPos::Right, VPos::Center)),
-        ))
-        .map_err(e)?;
-    }
-    root.draw(&Rectangle::new(
-        [(left, top), (left + gw, top + gh)],
-        BLACK.stroke_width(1),
-    ))
-    .map_err(e)?;
     root.draw(&Text::new(
         x_label.to_owned(),
         (left + gw / 2, h - 22),
         style(14.0, centre),
     ))
     .map_err(e)?;
-    root.draw(&Text::new(
-        y_label.to_owned(),
-        (18, top + gh / 2),
-        style(14.0, centre).transform(FontTransform::Rotate270),
-    ))
-    .map_err(e)?;
-    // Lines (dashed: every other segment of ~8 px), then the legend.
-    for s in series {
-        let line: Vec<(i32, i32)> = s
-            .points
-            .iter()
-            .filter(|p| p.0.is_finite() && p.1.is_finite())
-            .map(|&(x, y)| (px(x), py(y)))
-            .collect();
-        if s.dashed {
-            let mut acc = 0.0;
-            for seg in line.windows(2) {
-                let (a, b) = (seg[0], seg[1]);
-                let len = (((b.0 - a.0).pow(2) + (b.1 - a.1).pow(2)) as f64).sqrt();
-                if (acc / 8.0) as i64 % 2 == 0 {
-                    root.draw(&PathElement::new(vec![a, b], s.color.stroke_width(2)))
-                        .map_err(e)?;
-                }
-                acc += len.max(1.0);
-            }
-        } else {
-            root.draw(&PathElement::new(line, s.color.stroke_width(2)))
-                .map_err(e)?;
-        }
-    }
-    for (i, s) in series.iter().enumerate() {
-        let y = top + 14 + 20 * i as i32;
-        let x = left + 14;
-        root.draw(&PathElement::new(
-            vec![(x, y), (x + 28, y)],
-            s.color.stroke_width(if s.dashed { 1 } else { 2 }),
-        ))
-        .map_err(e)?;
-        root.draw(&Text::new(
-            s.label.clone(),
-            (x + 36, y),
-            style(13.0, Pos::new(HPos::Left, VPos::Center)),
-        ))
-        .map_err(e)?;
-    }
     root.present().map_err(e)?;
     Ok(())
 }
