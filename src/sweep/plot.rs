@@ -416,6 +416,11 @@ pub fn draw_panels(
         {
             (y0, y1) = (0.0, 1.0);
         }
+        if y1 - y0 < 1e-12 {
+            // A constant: a band around it, not a range of rounding noise.
+            let d = (0.05 * y0.abs()).max(1e-3);
+            (y0, y1) = (y0 - d, y1 + d);
+        }
         if panel.from_zero && y0 >= 0.0 {
             y0 = 0.0;
         }
@@ -511,4 +516,51 @@ pub fn draw_panels(
     .map_err(e)?;
     root.present().map_err(e)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Width and height from a PNG's IHDR chunk.
+    fn png_size(path: &Path) -> (u32, u32) {
+        let b = std::fs::read(path).unwrap();
+        assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n");
+        let be = |i: usize| u32::from_be_bytes([b[i], b[i + 1], b[i + 2], b[i + 3]]);
+        (be(16), be(20))
+    }
+
+    /// One panel keeps the 900 x 520 figure of `draw_lines`; stacked panels add 300 px each
+    /// plus a 44 px gap; a constant series, a NaN and an empty panel are drawn, not refused.
+    #[test]
+    fn panels_stack_and_take_constants_and_gaps() {
+        let dir = std::env::temp_dir().join(format!("ctl-plot-panels-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let line = |points: Vec<(f64, f64)>| Series {
+            label: "a".into(),
+            points,
+            color: RGBColor(0, 0, 0),
+            dashed: false,
+        };
+        let ramp = [line(vec![(0.0, 1.0), (1.0, f64::NAN), (2.0, 3.0)])];
+        let flat = [
+            line(vec![(0.0, 0.49), (2.0, 0.49)]),
+            line(vec![(0.5, -0.0)]),
+        ];
+        let one = dir.join("one.png");
+        draw_lines(&one, "t", "x", "y", &ramp).unwrap();
+        assert_eq!(png_size(&one), (900, 520));
+        let panels =
+            [(&ramp[..], true), (&flat[..], false), (&[][..], false)].map(|(series, from_zero)| {
+                Panel {
+                    y_label: "y",
+                    series,
+                    from_zero,
+                }
+            });
+        let three = dir.join("three.png");
+        draw_panels(&three, "t", "x", &panels).unwrap();
+        assert_eq!(png_size(&three), (900, 60 + 3 * 300 + 2 * 44 + 70));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
