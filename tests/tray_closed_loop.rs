@@ -736,7 +736,7 @@ fn object_tracking_is_what_the_controller_sees() {
 /// summary's final position (the last control tick is one step before the last `/state`); the
 /// tray starts level (angle 0 from neutral); the targets are the summary's; the end effector
 /// starts at the arm's home plate centre and its reference (the plan's q_ee(t)) is logged from
-/// the first tick. A run folder without a tray
+/// the first tick. A dropped tray is shown to 0.1 s after the drop. A run folder without a tray
 /// report, or without its log, is refused with a message naming the file.
 #[test]
 fn plot_tray_samples_the_run_log() {
@@ -816,6 +816,26 @@ fn plot_tray_samples_the_run_log() {
             &rows[0][7..10]
         );
     }
+    // A dropped tray is shown to 0.1 s after its drop, not through its fall.
+    let mut dropped = summary.clone();
+    dropped["controller"]["tray"]["dropped_at"] = serde_json::json!(0.3);
+    std::fs::write(run_dir.join("summary.json"), dropped.to_string()).unwrap();
+    let o = Command::new(exe)
+        .arg("plot-tray")
+        .arg(&run_dir)
+        .args(["--every", "0.05", "--csv"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let times: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(times.len(), 8, "0.001 .. 0.351: {times:?}");
+    assert!(times.iter().all(|&t| t <= 0.4));
     // The error `ctl plot-tray` gives for a folder.
     let refused = |folder: &std::path::Path| {
         let o = Command::new(exe)

@@ -5,7 +5,8 @@
 //! from the neutral orientation (the targets' orientation; 5.7.6 turns it back). Read from the run's
 //! `run.mcap` (`/state` for the tray, `/osc` for the end-effector objective's `y` / `y_des`)
 //! and `summary.json` (`controller.tray`: the targets as used, when each was given and
-//! reached, the tray object and the end-effector objective's names).
+//! reached, the tray object and the end-effector objective's names). A run whose tray was
+//! dropped is shown to [`AFTER_DROP`] after the drop, not through its whole fall.
 
 use crate::log::for_each_message;
 use crate::sweep::plot::{draw_panels, Panel, Series};
@@ -71,9 +72,22 @@ fn xyz(v: &Value) -> Option<[f64; 3]> {
     Some([a[0].as_f64()?, a[1].as_f64()?, a[2].as_f64()?])
 }
 
+/// How long after a drop a run is still shown (s). A drop is reported once the tray is 15 cm
+/// below its start (`src/task/tray.rs`), by when it is already falling fast, so 0.1 s shows the
+/// fall's start without scaling the plot to its whole depth (the world has no ground).
+pub const AFTER_DROP: f64 = 0.1;
+
+/// What `summary.json`'s tray report gives the plot.
+struct TrayReport {
+    targets: Vec<TargetUse>,
+    object: String,
+    ee_objective: String,
+    dropped_at: Option<f64>,
+}
+
 /// The tray report of `summary.json`: targets, the tray object's and the end-effector
-/// objective's names.
-fn load_summary(run: &Path) -> Result<(Vec<TargetUse>, String, String), String> {
+/// objective's names, when the tray was dropped.
+fn load_summary(run: &Path) -> Result<TrayReport, String> {
     let file = run.join("summary.json");
     let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
     let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
@@ -94,11 +108,12 @@ fn load_summary(run: &Path) -> Result<(Vec<TargetUse>, String, String), String> 
     }
     // Runs written before these fields were reported used the defaults.
     let name = |f: &str, default: &str| tray[f].as_str().unwrap_or(default).to_owned();
-    Ok((
+    Ok(TrayReport {
         targets,
-        name("object", "tray"),
-        name("ee_objective", "ee_position"),
-    ))
+        object: name("object", "tray"),
+        ee_objective: name("ee_objective", "ee_position"),
+        dropped_at: tray["dropped_at"].as_f64(),
+    })
 }
 
 /// Samples `/state` (the tray's position) and `/osc` (the end-effector objective) every
@@ -218,8 +233,21 @@ fn plot(args: &PlotTrayArgs) -> Result<PathBuf, String> {
             args.every
         ));
     }
-    let (targets, object, ee_objective) = load_summary(&args.run)?;
-    let tr = load_log(&args.run, &object, &ee_objective, args.every)?;
+    let TrayReport {
+        targets,
+        object,
+        ee_objective,
+        dropped_at,
+    } = load_summary(&args.run)?;
+    let mut tr = load_log(&args.run, &object, &ee_objective, args.every)?;
+    if let Some(drop) = dropped_at {
+        let keep = tr.t.partition_point(|&t| t <= drop + AFTER_DROP);
+        tr.t.truncate(keep);
+        tr.tray.truncate(keep);
+        tr.angle.truncate(keep);
+        tr.ee.truncate(keep);
+        tr.ee_ref.truncate(keep);
+    }
     let nan = [f64::NAN; 3];
     let tray_target: Vec<[f64; 3]> =
         tr.t.iter()
@@ -278,7 +306,7 @@ fn plot(args: &PlotTrayArgs) -> Result<PathBuf, String> {
         .filter_map(|g| g.reached_at.map(|t| format!("{t:.1}")))
         .collect();
     let title = format!(
-        "{}: {} of {} targets reached{}",
+        "{}: {} of {} targets reached{}{}",
         args.run.file_name().map_or_else(
             || args.run.display().to_string(),
             |n| n.to_string_lossy().into_owned()
@@ -289,7 +317,8 @@ fn plot(args: &PlotTrayArgs) -> Result<PathBuf, String> {
             String::new()
         } else {
             format!(" (at {} s)", reached.join(", "))
-        }
+        },
+        dropped_at.map_or_else(String::new, |t| format!("; tray dropped at {t:.1} s"))
     );
     let out = args
         .out
