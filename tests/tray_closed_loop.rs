@@ -754,18 +754,22 @@ fn plot_tray_samples_the_run_log() {
             .map(|x| x.as_f64().unwrap())
             .collect()
     };
+    // `ctl plot-tray RUN --every 0.05 --csv ..`: the CSV's text.
     let csv = dir.join("t.csv");
-    let o = Command::new(exe)
-        .arg("plot-tray")
-        .arg(&run_dir)
-        .args(["--every", "0.05", "--csv"])
-        .arg(&csv)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let plot_csv = || {
+        let o = Command::new(exe)
+            .arg("plot-tray")
+            .arg(&run_dir)
+            .args(["--every", "0.05", "--csv"])
+            .arg(&csv)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(&csv).unwrap()
+    };
+    let text = plot_csv();
     let png = run_dir.join("tray.png");
     assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
-    let text = std::fs::read_to_string(&csv).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(header.len(), 17);
@@ -820,16 +824,7 @@ fn plot_tray_samples_the_run_log() {
     let mut dropped = summary.clone();
     dropped["controller"]["tray"]["dropped_at"] = serde_json::json!(0.3);
     std::fs::write(run_dir.join("summary.json"), dropped.to_string()).unwrap();
-    let o = Command::new(exe)
-        .arg("plot-tray")
-        .arg(&run_dir)
-        .args(["--every", "0.05", "--csv"])
-        .arg(&csv)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = std::fs::read_to_string(&csv).unwrap();
-    let times: Vec<f64> = text
+    let times: Vec<f64> = plot_csv()
         .lines()
         .skip(1)
         .map(|l| l.split(',').next().unwrap().parse().unwrap())
