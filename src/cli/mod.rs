@@ -1,6 +1,7 @@
 //! Command-line interface (clap derive). The only module that prints and chooses exit codes.
 
 use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 mod convert;
@@ -44,6 +45,19 @@ enum Command {
     PlotTray(plot_tray::PlotTrayArgs),
     /// Convert a decoded dairlib DIRCON trajectory (JSON) into the project's format.
     ConvertTrajectory(convert::ConvertArgs),
+}
+
+/// A run's `summary.json` as JSON, with the file read: `path` is the run folder or the file
+/// itself. Errors name the file.
+fn read_summary(path: &Path) -> Result<(PathBuf, serde_json::Value), String> {
+    let file = if path.is_dir() {
+        path.join("summary.json")
+    } else {
+        path.to_path_buf()
+    };
+    let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let v = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
+    Ok((file, v))
 }
 
 /// Entry point used by `src/main.rs`.

@@ -35,14 +35,7 @@ const COLORS: [RGBColor; 4] = [
 
 /// `[t, command, speed]` rows of one run and its fall time.
 fn load(path: &Path) -> Result<(Vec<[f64; 3]>, Option<f64>), String> {
-    let file = if path.is_dir() {
-        path.join("summary.json")
-    } else {
-        path.to_path_buf()
-    };
-    let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
-    let v: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
+    let (file, v) = super::read_summary(path)?;
     let series = v["controller"]["speed_series"].as_array().ok_or_else(|| {
         format!(
             "{}: no controller.speed_series (not a running task's run?)",

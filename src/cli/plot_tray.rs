@@ -8,8 +8,10 @@
 //! reached, the tray object and the end-effector objective's names). A run whose tray was
 //! dropped is shown to [`AFTER_DROP`] after the drop, not through its whole fall.
 
+use super::read_summary;
 use crate::log::for_each_message;
 use crate::sweep::plot::{draw_panels, Panel, Series};
+use nalgebra::{Quaternion, UnitQuaternion};
 use plotters::style::RGBColor;
 use serde_json::Value;
 use std::fmt::Write as _;
@@ -41,16 +43,16 @@ struct TargetUse {
     reached_at: Option<f64>,
 }
 
-/// The sampled series of a run: per row the time, the tray's position and angle from neutral
-/// (deg), the end effector's measured position and its tracked reference (NaN before the first
-/// `/osc` message).
-#[derive(Debug, Default)]
-struct Trajectories {
-    t: Vec<f64>,
-    tray: Vec<[f64; 3]>,
-    angle: Vec<f64>,
-    ee: Vec<[f64; 3]>,
-    ee_ref: Vec<[f64; 3]>,
+/// One sample of a run: the time, the tray's position and angle from neutral (deg), the end
+/// effector's measured position and its tracked reference (NaN before the first `/osc`
+/// message).
+#[derive(Debug, Clone, Copy)]
+struct Sample {
+    t: f64,
+    tray: [f64; 3],
+    angle: f64,
+    ee: [f64; 3],
+    ee_ref: [f64; 3],
 }
 
 /// Runs the command.
@@ -88,9 +90,7 @@ struct TrayReport {
 /// The tray report of `summary.json`: targets, the tray object's and the end-effector
 /// objective's names, when the tray was dropped.
 fn load_summary(run: &Path) -> Result<TrayReport, String> {
-    let file = run.join("summary.json");
-    let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
-    let v: Value = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", file.display()))?;
+    let (file, v) = read_summary(run)?;
     let tray = &v["controller"]["tray"];
     let field = |f: &str| format!("{}: no controller.tray.{f}", file.display());
     let records = tray["targets"]
@@ -123,12 +123,12 @@ fn load_log(
     object: &str,
     ee_objective: &str,
     every: f64,
-) -> Result<Trajectories, String> {
+) -> Result<Vec<Sample>, String> {
     let file = run.join("run.mcap");
     let period = (every * 1e9).round().max(1.0) as u64;
     let keys = ["x", "y", "z", "qw", "qx", "qy", "qz"].map(|c| format!("{object}_{c}"));
-    let mut tr = Trajectories::default();
-    let mut last_state: Option<(u64, [f64; 3], f64)> = None;
+    let mut rows: Vec<Sample> = Vec::new();
+    let mut last_state: Option<Sample> = None;
     let mut next_state = 0u64;
     let mut osc: Vec<(u64, [f64; 3], [f64; 3])> = Vec::new();
     let mut next_osc = 0u64;
@@ -144,16 +144,20 @@ fn load_log(
                 ));
                 return Ok(());
             };
-            // The rotation angle of the unit quaternion, 0-180 deg.
-            let angle = 2.0 * (qx * qx + qy * qy + qz * qz).sqrt().atan2(qw.abs());
+            let turn = UnitQuaternion::from_quaternion(Quaternion::new(qw, qx, qy, qz));
+            let row = Sample {
+                t: t as f64 * 1e-9,
+                tray: [x, y, z],
+                angle: turn.angle().to_degrees(),
+                ee: [f64::NAN; 3],
+                ee_ref: [f64::NAN; 3],
+            };
             if t >= next_state {
-                tr.t.push(t as f64 * 1e-9);
-                tr.tray.push([x, y, z]);
-                tr.angle.push(angle.to_degrees());
+                rows.push(row);
                 next_state = t + period;
                 last_state = None;
             } else {
-                last_state = Some((t, [x, y, z], angle.to_degrees()));
+                last_state = Some(row);
             }
         } else if t >= next_osc {
             let found = v["tracking_data"]
@@ -168,15 +172,11 @@ fn load_log(
         Ok(())
     })
     .map_err(|e| e.to_string())?;
-    if let Some((t, p, a)) = last_state {
-        tr.t.push(t as f64 * 1e-9);
-        tr.tray.push(p);
-        tr.angle.push(a);
-    }
+    rows.extend(last_state);
     if let Some(m) = missing {
         return Err(format!("{}: {m}", file.display()));
     }
-    if tr.t.is_empty() {
+    if rows.is_empty() {
         return Err(format!("{}: no /state messages", file.display()));
     }
     if osc.is_empty() {
@@ -189,7 +189,7 @@ fn load_log(
         eprintln!(
             "note: {} was read up to {:.3} s ({})",
             file.display(),
-            tr.t.last().copied().unwrap_or(0.0),
+            rows.last().map_or(0.0, |r| r.t),
             report
                 .stopped
                 .as_deref()
@@ -198,20 +198,16 @@ fn load_log(
     }
     // Each row takes the latest /osc sample at or before it.
     let mut k = 0;
-    for &t in &tr.t {
-        let t_ns = (t * 1e9).round() as u64;
+    for row in &mut rows {
+        let t_ns = (row.t * 1e9).round() as u64;
         while k + 1 < osc.len() && osc[k + 1].0 <= t_ns {
             k += 1;
         }
-        let (y, y_des) = if osc[k].0 <= t_ns {
-            (osc[k].1, osc[k].2)
-        } else {
-            ([f64::NAN; 3], [f64::NAN; 3])
-        };
-        tr.ee.push(y);
-        tr.ee_ref.push(y_des);
+        if osc[k].0 <= t_ns {
+            (row.ee, row.ee_ref) = (osc[k].1, osc[k].2);
+        }
     }
-    Ok(tr)
+    Ok(rows)
 }
 
 /// The target of each row's time (NaN before the first target is given).
@@ -239,53 +235,45 @@ fn plot(args: &PlotTrayArgs) -> Result<PathBuf, String> {
         ee_objective,
         dropped_at,
     } = load_summary(&args.run)?;
-    let mut tr = load_log(&args.run, &object, &ee_objective, args.every)?;
+    let mut rows = load_log(&args.run, &object, &ee_objective, args.every)?;
     if let Some(drop) = dropped_at {
-        let keep = tr.t.partition_point(|&t| t <= drop + AFTER_DROP);
-        tr.t.truncate(keep);
-        tr.tray.truncate(keep);
-        tr.angle.truncate(keep);
-        tr.ee.truncate(keep);
-        tr.ee_ref.truncate(keep);
+        rows.truncate(rows.partition_point(|r| r.t <= drop + AFTER_DROP));
     }
-    let nan = [f64::NAN; 3];
-    let tray_target: Vec<[f64; 3]> =
-        tr.t.iter()
-            .map(|&t| target_at(&targets, t).map_or(nan, |g| g.tray))
-            .collect();
-    let ee_target: Vec<[f64; 3]> =
-        tr.t.iter()
-            .map(|&t| target_at(&targets, t).map_or(nan, |g| g.ee))
-            .collect();
-    let series = |label: &str, rows: &[[f64; 3]], c: usize, color: RGBColor, dashed: bool| Series {
+    // Per row the current target's tray and end-effector positions (NaN before the first).
+    let given: Vec<([f64; 3], [f64; 3])> = rows
+        .iter()
+        .map(|r| {
+            target_at(&targets, r.t).map_or(([f64::NAN; 3], [f64::NAN; 3]), |g| (g.tray, g.ee))
+        })
+        .collect();
+    let series = |label: &str, y: &dyn Fn(usize) -> f64, color: RGBColor, dashed: bool| Series {
         label: label.to_owned(),
-        points: tr.t.iter().zip(rows).map(|(&t, p)| (t, p[c])).collect(),
+        points: rows.iter().enumerate().map(|(k, r)| (r.t, y(k))).collect(),
         color,
         dashed,
     };
     let per_axis: Vec<Vec<Series>> = (0..3)
         .map(|c| {
             vec![
-                series(&object, &tr.tray, c, BLUE, false),
-                series(&format!("{object} target"), &tray_target, c, BLUE, true),
-                series("end effector", &tr.ee, c, RED, false),
+                series(&object, &|k| rows[k].tray[c], BLUE, false),
+                series(&format!("{object} target"), &|k| given[k].0[c], BLUE, true),
+                series("end effector", &|k| rows[k].ee[c], RED, false),
                 series(
                     "end-effector reference (plan)",
-                    &tr.ee_ref,
-                    c,
+                    &|k| rows[k].ee_ref[c],
                     ORANGE,
                     false,
                 ),
-                series("end-effector target", &ee_target, c, RED, true),
+                series("end-effector target", &|k| given[k].1[c], RED, true),
             ]
         })
         .collect();
-    let angle = [Series {
-        label: format!("{object} angle from neutral"),
-        points: tr.t.iter().copied().zip(tr.angle.iter().copied()).collect(),
-        color: BLUE,
-        dashed: false,
-    }];
+    let angle = [series(
+        &format!("{object} angle from neutral"),
+        &|k| rows[k].angle,
+        BLUE,
+        false,
+    )];
     let labels = ["x (m)", "y (m)", "z (m)"];
     let mut panels: Vec<Panel> = per_axis
         .iter()
@@ -333,10 +321,10 @@ fn plot(args: &PlotTrayArgs) -> Result<PathBuf, String> {
             }
         }
         s.push_str(",tray_angle_deg\n");
-        for (k, t) in tr.t.iter().enumerate() {
-            let _ = write!(s, "{t:.3}");
-            for rows in [&tr.tray, &tray_target, &tr.ee, &tr.ee_ref, &ee_target] {
-                for v in rows[k] {
+        for (r, (tray_target, ee_target)) in rows.iter().zip(&given) {
+            let _ = write!(s, "{:.3}", r.t);
+            for xyz in [&r.tray, tray_target, &r.ee, &r.ee_ref, ee_target] {
+                for &v in xyz {
                     if v.is_finite() {
                         let _ = write!(s, ",{v:.6}");
                     } else {
@@ -344,7 +332,7 @@ fn plot(args: &PlotTrayArgs) -> Result<PathBuf, String> {
                     }
                 }
             }
-            let _ = writeln!(s, ",{:.4}", tr.angle[k]);
+            let _ = writeln!(s, ",{:.4}", r.angle);
         }
         std::fs::write(csv, s).map_err(|e| format!("{}: {e}", csv.display()))?;
     }

@@ -384,8 +384,6 @@ pub struct TrayController {
     k_rot: Option<usize>,
     k_joint: Option<usize>,
     ee_point: BodyPoint,
-    /// The end-effector objective's name (its `/osc` tracking data).
-    ee_objective: String,
     /// Plant indices of the tray's first position / velocity coordinate.
     tray_q: usize,
     tray_v: usize,
@@ -535,7 +533,6 @@ pub fn build(
             )))
         }
     };
-    let ee_objective = objectives[k_ee].name.clone();
     let k_rot = objectives
         .iter()
         .position(|o| matches!(o.kind, ObjectiveKind::Rotational { .. }));
@@ -652,7 +649,6 @@ pub fn build(
         k_rot,
         k_joint,
         ee_point,
-        ee_objective,
         tray_q,
         tray_v,
         horizon: c3g.n as usize,
@@ -1183,7 +1179,7 @@ impl Controller for TrayController {
                 "final_orientation_error_deg": angle,
                 "dropped_at": self.dropped_at,
                 "object": self.cfg.object,
-                "ee_objective": self.ee_objective,
+                "ee_objective": self.osc.objectives[self.k_ee].name,
             },
             "mpc": {
                 "projection": self.cfg.projection,
