@@ -808,6 +808,46 @@ fn bad_input_is_an_error_not_a_panic() {
     assert_eq!(count(&report, "/u"), 1);
 }
 
+/// A disk that fills up mid-run (here /dev/full, where every write fails with ENOSPC) is an
+/// error that names the file and keeps the system's reason, from `write` or at the latest from
+/// `finish`, with the writer thread and without it; never a panic or a hang.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_full_disk_is_an_error_naming_the_file() {
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        eprintln!("skipped: no /dev/full on this machine");
+        return;
+    }
+    for background in [false, true] {
+        let options = RecorderOptions {
+            background,
+            chunk_bytes: 1 << 12,
+            ..RecorderOptions::default()
+        };
+        // Creating succeeds: the header waits in the file's buffer.
+        let mut rec = Recorder::create(full, options).expect("create");
+        let layout = NamedValuesLayout::torques(&["a", "b"]).expect("layout");
+        let u = rec.channel::<NamedValues>("/u", layout).expect("channel");
+        let mut first = None;
+        for k in 0..20_000 {
+            if let Err(e) = rec.write(&u, k as f64 * 1e-3, &[k as f64, 1.0]) {
+                first = Some(e);
+                break;
+            }
+        }
+        let finish = rec.finish();
+        assert!(finish.is_err(), "background {background}: finish succeeded");
+        // One of the two (the writer thread's error may surface only at finish) names the
+        // file and says why.
+        let text = first.map_or_else(|| finish.unwrap_err().to_string(), |e| e.to_string());
+        assert!(
+            text.contains("/dev/full") && text.contains("No space left on device"),
+            "background {background}: {text}"
+        );
+    }
+}
+
 #[test]
 fn decimated_channels_keep_one_message_per_period() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -1,6 +1,7 @@
 //! `ctl run` end to end through the binary: the run folder, `summary.json`, the MCAP log read
 //! back (channels, schemas, message counts, last time = end time, URDF attachment),
-//! bit-identical logs for the same task and seed, and clear errors for bad input.
+//! bit-identical logs for the same task and seed, and clear errors for bad input (and, through
+//! the library's `run_in_folder`, for a log the disk cannot take).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -201,6 +202,39 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     );
     // Nothing was run, so no run folder.
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+}
+
+/// A log that cannot be written whole (the disk fills up; here `run.mcap` is /dev/full) is
+/// reported, not lost silently: the summary's `log_error` names the file, the system's reason
+/// and the simulated time logging stopped at, and `summary.json` still gets written. (`ctl run`
+/// prints it to stderr even with --quiet and exits with 1.)
+#[cfg(target_os = "linux")]
+#[test]
+fn a_log_the_disk_cannot_take_is_reported_in_the_summary() {
+    if !Path::new("/dev/full").exists() {
+        eprintln!("skipped: no /dev/full on this machine");
+        return;
+    }
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/cassie_drop.toml");
+    let mut task = ctl::config::load_task(&p, &[]).unwrap();
+    task.task.duration = 0.05;
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    std::os::unix::fs::symlink("/dev/full", &log).unwrap();
+    let summary = ctl::task::folder::run_in_folder(&task, dir.path(), &mut (), None).unwrap();
+    let err = summary.log_error.expect("the log's error is reported");
+    assert!(
+        err.contains(&log.display().to_string())
+            && err.contains("No space left on device")
+            && err.contains("logging stopped at t = "),
+        "{err}"
+    );
+    // The run itself went on to its end, and its summary says what happened to the log.
+    assert_eq!(summary.ending, ctl::task::run::Ending::Completed);
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(written["log_error"].as_str(), Some(err.as_str()));
 }
 
 /// Runs started at the same moment (two terminals, a shell loop with `&`) get different run

@@ -97,8 +97,9 @@ fn run_dir(out: &Path, name: &str, resolved: &str) -> Result<PathBuf, ExitCode> 
 
 fn write_summary<T: serde::Serialize>(dir: &Path, s: &T) -> Result<(), ExitCode> {
     let json = serde_json::to_string_pretty(s).unwrap_or_default();
-    std::fs::write(dir.join("summary.json"), json + "\n").map_err(|e| {
-        eprintln!("error: writing summary.json: {e}");
+    let path = dir.join("summary.json");
+    std::fs::write(&path, json + "\n").map_err(|e| {
+        eprintln!("error: writing {}: {e}", path.display());
         ExitCode::from(2)
     })
 }
@@ -174,7 +175,7 @@ pub fn serve(args: ServeArgs) -> ExitCode {
         }
     };
     if let Some(e) = log.error.take() {
-        s.faults.push(format!("log not written: {e}"));
+        s.log_error = Some(format!("not written: {e}"));
     }
     if let Some(l) = log.logger.as_mut() {
         for f in s.faults.clone() {
@@ -185,10 +186,9 @@ pub fn serve(args: ServeArgs) -> ExitCode {
             Level::Info,
             &format!("serve-sim ended: {:?}", s.ending),
         );
-        if let Some(e) = l.finish() {
-            s.faults.push(format!("log error: {e}"));
-        }
+        s.log_error = l.finish();
     }
+    let log_whole = super::log_whole(&dir, s.log_error.as_deref());
     if let Err(c) = write_summary(&dir, &s) {
         return c;
     }
@@ -229,7 +229,7 @@ pub fn serve(args: ServeArgs) -> ExitCode {
     }
     println!("{}", dir.display());
     match s.ending {
-        Ending::Completed => ExitCode::SUCCESS,
+        Ending::Completed if log_whole => ExitCode::SUCCESS,
         _ => ExitCode::from(1),
     }
 }
@@ -264,6 +264,7 @@ pub fn run_against(task: &LoadedTask, url: &str, out: &Path, quiet: bool) -> Exi
             return ExitCode::from(2);
         }
     };
+    let log_whole = super::log_whole(&dir, s.log_error.as_deref());
     if let Err(c) = write_summary(&dir, &s) {
         return c;
     }
@@ -272,7 +273,7 @@ pub fn run_against(task: &LoadedTask, url: &str, out: &Path, quiet: bool) -> Exi
     }
     println!("{}", dir.display());
     match (s.ending, &s.safe_mode) {
-        (Ending::Completed, None) => ExitCode::SUCCESS,
+        (Ending::Completed, None) if log_whole => ExitCode::SUCCESS,
         _ => ExitCode::from(1),
     }
 }

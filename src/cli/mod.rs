@@ -31,6 +31,10 @@ enum Command {
         paths: Vec<std::path::PathBuf>,
     },
     /// Run a task in the simulator and write runs/<task>-<UTC stamp>/.
+    ///
+    /// Exit code 0: the run completed and its folder is whole; 1: it ended early (a fall, a
+    /// fault, Ctrl-C) or its log could not be written whole (a full disk); 2: bad input or a
+    /// folder that could not be written, with the file named.
     Run(run::RunArgs),
     /// Run a parameter study (cells x trials in parallel) and tabulate and plot it.
     Sweep(sweep::SweepArgs),
@@ -45,6 +49,15 @@ enum Command {
     PlotTray(plot_tray::PlotTrayArgs),
     /// Convert a decoded dairlib DIRCON trajectory (JSON) into the project's format.
     ConvertTrajectory(convert::ConvertArgs),
+}
+
+/// Whether a run's `run.mcap` in `dir` is whole; if not, says why on stderr, even with
+/// `--quiet`: a script must not take a run whose log was lost (a full disk) for a good one.
+fn log_whole(dir: &Path, log_error: Option<&str>) -> bool {
+    if let Some(e) = log_error {
+        eprintln!("error: {}: {e}", dir.join("run.mcap").display());
+    }
+    log_error.is_none()
 }
 
 /// A run's `summary.json` as JSON, with the file read: `path` is the run folder or the file

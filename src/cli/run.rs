@@ -168,7 +168,9 @@ pub fn run(args: RunArgs) -> ExitCode {
     };
     print_summary(&summary, args.quiet);
     match summary.ending {
-        run::Ending::Completed => ExitCode::SUCCESS,
+        run::Ending::Completed if super::log_whole(&dir, summary.log_error.as_deref()) => {
+            ExitCode::SUCCESS
+        }
         _ => ExitCode::from(1),
     }
 }

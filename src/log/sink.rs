@@ -57,6 +57,18 @@ pub(super) struct Finished {
     pub bytes: u64,
 }
 
+/// An error of the `mcap` writer on the file at `path`: an I/O error (a full disk, a removed
+/// folder) names the file and keeps the system's reason, which `McapError`'s text drops.
+fn in_file(path: &Path) -> impl Fn(mcap::McapError) -> LogError + '_ {
+    move |e| match e {
+        mcap::McapError::Io(source) => LogError::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        e => LogError::Mcap(e),
+    }
+}
+
 /// The `mcap` writer and its file.
 pub(super) struct Backend {
     writer: McapWriter,
@@ -89,7 +101,8 @@ impl Backend {
                 env!("CARGO_PKG_VERSION"),
                 mcap::LIBRARY_IDENTIFIER
             ))
-            .create(NoSeek::new(BufWriter::with_capacity(1 << 16, file)))?;
+            .create(NoSeek::new(BufWriter::with_capacity(1 << 16, file)))
+            .map_err(in_file(path))?;
         Ok(Self {
             writer,
             path: path.to_path_buf(),
@@ -99,14 +112,17 @@ impl Backend {
     fn register(&mut self, r: &Registration) -> Result<u16, LogError> {
         let schema_id = self
             .writer
-            .add_schema(&r.schema_name, "jsonschema", &r.schema)?;
-        Ok(self
-            .writer
-            .add_channel(schema_id, &r.topic, "json", &r.metadata)?)
+            .add_schema(&r.schema_name, "jsonschema", &r.schema)
+            .map_err(in_file(&self.path))?;
+        self.writer
+            .add_channel(schema_id, &r.topic, "json", &r.metadata)
+            .map_err(in_file(&self.path))
     }
 
     fn message(&mut self, header: &MessageHeader, data: &[u8]) -> Result<(), LogError> {
-        Ok(self.writer.write_to_known_channel(header, data)?)
+        self.writer
+            .write_to_known_channel(header, data)
+            .map_err(in_file(&self.path))
     }
 
     /// Writes every message of a batch.
@@ -136,28 +152,30 @@ impl Backend {
     }
 
     fn flush(&mut self) -> Result<(), LogError> {
-        Ok(self.writer.flush()?)
+        self.writer.flush().map_err(in_file(&self.path))
     }
 
     fn attach(&mut self, a: &AttachmentData) -> Result<(), LogError> {
-        self.writer.attach(&mcap::Attachment {
-            log_time: a.log_time,
-            create_time: 0,
-            name: a.name.clone(),
-            media_type: a.media_type.clone(),
-            data: Cow::Borrowed(&a.data),
-        })?;
+        self.writer
+            .attach(&mcap::Attachment {
+                log_time: a.log_time,
+                create_time: 0,
+                name: a.name.clone(),
+                media_type: a.media_type.clone(),
+                data: Cow::Borrowed(&a.data),
+            })
+            .map_err(in_file(&self.path))?;
         self.flush()
     }
 
     fn metadata(&mut self, m: &Metadata) -> Result<(), LogError> {
-        self.writer.write_metadata(m)?;
+        self.writer.write_metadata(m).map_err(in_file(&self.path))?;
         self.flush()
     }
 
     /// Writes the summary and footer and flushes the file.
     fn finish(mut self) -> Result<Finished, LogError> {
-        let summary = self.writer.finish()?;
+        let summary = self.writer.finish().map_err(in_file(&self.path))?;
         let chunks = summary.stats.map_or(0, |s| s.chunk_count);
         let mut counted = self.writer.into_inner();
         let io = |source| LogError::Io {

@@ -144,6 +144,8 @@ pub struct ServeSummary {
     pub min_base_height: Option<f64>,
     /// Faults, in order.
     pub faults: Vec<String>,
+    /// Why `run.mcap` is missing or incomplete (None: it is whole), as in `ctl run`'s summary.
+    pub log_error: Option<String>,
     /// The longest phase with no robot contact point touching anything, if any.
     pub flight: Option<FlightSummary>,
     /// The task's `[success]` criteria, evaluated over the run (absent without `[success]`).
@@ -254,6 +256,7 @@ pub fn serve_sim(
         final_q: Default::default(),
         min_base_height: None,
         faults: Vec::new(),
+        log_error: None,
         flight: None,
         success: None,
     };
@@ -489,6 +492,8 @@ pub struct EndpointSummary {
     pub safe_mode: Option<String>,
     /// Faults and supervisor transitions, in order.
     pub faults: Vec<String>,
+    /// Why `run.mcap` is missing or incomplete (None: it is whole, or none was asked for).
+    pub log_error: Option<String>,
     /// What the controller measured.
     pub controller: Option<serde_json::Value>,
     /// Diagnostics messages (`lcmt_osc_output`) published.
@@ -790,6 +795,7 @@ pub fn run_endpoint(
         safe_mode_ticks: 0,
         safe_mode: None,
         faults: Vec::new(),
+        log_error: None,
         controller: None,
         diagnostics_published: 0,
     };
@@ -959,8 +965,6 @@ pub fn run_endpoint(
             log_error.get_or_insert(e.to_string());
         }
     }
-    if let Some(e) = log_error {
-        s.faults.push(format!("log error: {e}"));
-    }
+    s.log_error = log_error;
     Ok(s)
 }

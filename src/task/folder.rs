@@ -19,6 +19,16 @@ pub enum FolderError {
     /// A file of the folder could not be written.
     #[error("writing {0}: {1}")]
     Io(PathBuf, std::io::Error),
+    /// `summary.json` could not be written; what it would have said went wrong (the run's
+    /// faults, and a log that could not be written either, as on a full disk) is in the
+    /// message.
+    #[error("writing {}: {source}{}", path.display(), lost.iter().map(|f| format!("\n  {f}")).collect::<String>())]
+    Summary {
+        path: PathBuf,
+        source: std::io::Error,
+        /// The faults and the log's error, one line each.
+        lost: Vec<String>,
+    },
     /// The task could not be assembled.
     #[error("{0}")]
     Task(#[from] TaskError),
@@ -126,7 +136,7 @@ pub fn run_in_folder(
     let (mut summary, _sim) = result?;
     summary.run_dir = Some(dir.display().to_string());
     if let Some(e) = logged.open_error.take() {
-        summary.faults.push(format!("log not written: {e}"));
+        summary.log_error = Some(format!("not written: {e}"));
     }
     if let Some(l) = logged.logger.as_mut() {
         let level = if summary.faults.is_empty() {
@@ -142,12 +152,18 @@ pub fn run_in_folder(
             Level::Info,
             &format!("run ended: {:?}", summary.ending),
         );
-        if let Some(e) = l.finish() {
-            summary.faults.push(format!("log error: {e}"));
-        }
+        summary.log_error = l.finish();
     }
     let json = serde_json::to_string_pretty(&summary).unwrap_or_default();
     let path = dir.join("summary.json");
-    std::fs::write(&path, json + "\n").map_err(|e| FolderError::Io(path, e))?;
+    std::fs::write(&path, json + "\n").map_err(|e| {
+        let log = summary.log_error.iter().map(|l| format!("run.mcap: {l}"));
+        let faults = summary.faults.iter().map(|f| format!("fault: {f}"));
+        FolderError::Summary {
+            path,
+            source: e,
+            lost: faults.chain(log).collect(),
+        }
+    })?;
     Ok(summary)
 }

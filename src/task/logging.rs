@@ -204,7 +204,7 @@ impl RunLogger {
     pub fn event(&mut self, t: f64, level: Level, text: &str) {
         if let Some(rec) = self.rec.as_mut() {
             if let Err(e) = rec.write(&self.events, t, Event::new(level, "ctl.run", text)) {
-                self.error.get_or_insert(e.to_string());
+                self.error.get_or_insert(stopped(t, &e));
             }
         }
     }
@@ -300,7 +300,7 @@ impl RunLogger {
     pub fn finish(&mut self) -> Option<String> {
         if let Some(rec) = self.rec.take() {
             if let Err(e) = rec.finish() {
-                self.error.get_or_insert(e.to_string());
+                self.error.get_or_insert(format!("finishing the log: {e}"));
             }
         }
         self.error.clone()
@@ -324,8 +324,14 @@ fn write_json<T: serde::Serialize>(
         return;
     };
     if let Err(e) = write_lazily(rec, channel, topic, layout, t, msg) {
-        *error = Some(e.to_string());
+        *error = Some(stopped(t, &e));
     }
+}
+
+/// The text of the error that stopped logging at simulated time `t`. The file keeps what was
+/// written before (up to its last complete chunk) and reads back as unfinished.
+fn stopped(t: f64, e: &LogError) -> String {
+    format!("logging stopped at t = {t:.3} s: {e}")
 }
 
 /// Writes `msg` at time `t` on the JSON channel in `channel`, registering it on `topic` with
@@ -355,7 +361,7 @@ impl Observer for RunLogger {
             return;
         }
         if let Err(e) = self.record(sim, commanded) {
-            self.error = Some(e.to_string());
+            self.error = Some(stopped(Plant::time(sim), &e));
         }
     }
 

@@ -81,6 +81,10 @@ pub struct Summary {
     pub faults: Vec<String>,
     /// The run folder, if files were written.
     pub run_dir: Option<String>,
+    /// Why the folder's `run.mcap` is missing or incomplete (a full disk, say): the first error
+    /// of the log, with the simulated time logging stopped at. None when the log is whole, or
+    /// when none was asked for.
+    pub log_error: Option<String>,
     /// Per actuator whose command the torque-speed curve (Diss. 3.4.3) cut by more than 1 %:
     /// its name and the simulated time it was cut (s), longest first. Empty without the curve.
     pub torque_speed_limited: Vec<(String, f64)>,
@@ -648,6 +652,7 @@ pub fn simulate(
             .collect(),
         faults: Vec::new(),
         run_dir: None,
+        log_error: None,
         torque_speed_limited: Vec::new(),
         joint_velocity_limits: Vec::new(),
         max_velocity_limit_ratio: None,
