@@ -2,7 +2,8 @@
 //! (rows, parameter values, seeds, normalised column, per-cell success rates with their 95 %
 //! intervals, heatmap PNG, failed runs logged), resume
 //! (nothing rerun), shards merged = the unsharded table, a changed sweep refused on resume, and
-//! bad sweep files reported at file:line with exit 2, and a large grid pointing to cells.csv.
+//! bad sweep files reported at file:line with exit 2, a large grid pointing to cells.csv, and
+//! files that cannot be written reported with exit 1.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -429,6 +430,49 @@ linspace = [0.6, 0.8, 17]
     assert!(!stdout.contains("cell 0 ("), "{stdout}");
     let cells = std::fs::read_to_string(out.join("cells.csv")).expect("cells.csv");
     assert_eq!(cells.lines().count(), 18, "{cells}");
+}
+
+/// A sweep whose files cannot be written (a full disk; here `results.csv` is taken by a
+/// folder) says which, exits with 1 rather than 0, and once that is mended the same command
+/// writes them without running anything again.
+#[test]
+fn a_sweep_whose_files_cannot_be_written_exits_1_and_resumes() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let text = format!(
+        r#"name = "blocked"
+task = "{}"
+trials = 1
+seed = 5
+set = {{ duration = 0.05 }}
+success = 'controller.impact_mode == "Invariant"'
+
+[[parameters]]
+path = "world.mu"
+values = [0.6, 0.8]
+"#,
+        task()
+    );
+    let file = write_sweep(tmp.path(), &text);
+    let out = tmp.path().join("out");
+    let blocker = out.join("results.csv");
+    std::fs::create_dir_all(blocker.join("x")).expect("mkdir");
+    let o = run(&["sweep", s(&file), "--out", s(&out)]);
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&blocker.display().to_string())
+            && stderr.contains("1 of the sweep's files could not be written"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    std::fs::remove_dir_all(&blocker).expect("rm");
+    let stdout = ok(&run(&["sweep", s(&file), "--out", s(&out)]));
+    assert!(
+        stdout.contains("(0 run now, 2 skipped as done)"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(&blocker).expect("results.csv");
+    assert_eq!(csv.lines().count(), 3, "{csv}");
 }
 
 /// `sweeps/tray_retrieve_pushes.toml` (Diss. 5.7.5) makes its push in `set` and varies its

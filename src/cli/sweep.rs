@@ -179,5 +179,14 @@ fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode
         eprintln!("interrupted: rerun the same command to resume");
         return ExitCode::from(1);
     }
+    if !o.warnings.is_empty() {
+        // A run whose record was not written runs again on the next call.
+        eprintln!(
+            "error: {} of the sweep's files could not be written (above); once that is mended, \
+             the same command runs what is missing",
+            o.warnings.len()
+        );
+        return ExitCode::from(1);
+    }
     ExitCode::SUCCESS
 }

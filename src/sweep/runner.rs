@@ -55,7 +55,8 @@ pub struct Outcome {
     pub wall_time: f64,
     /// Metrics that no run's summary has.
     pub missing_metrics: Vec<String>,
-    /// Problems writing tables or plots (the run files are kept).
+    /// Files that could not be written (run records, logs, tables, plots), each with its path
+    /// and the reason. A run whose record is missing runs again on the next call.
     pub warnings: Vec<String>,
     /// One line per cell with its success rate and 95 % interval ([`results::cell_line`]).
     pub cells: Vec<String>,
@@ -171,7 +172,13 @@ fn run_inner(
             .map(|(s, _)| s)
             .map_err(|e| e.to_string()),
             Some(d) => match std::fs::create_dir_all(d) {
-                Ok(()) => run_in_folder(&task, d, &mut (), None).map_err(|e| e.to_string()),
+                Ok(()) => run_in_folder(&task, d, &mut (), None)
+                    .inspect(|s| {
+                        if let Some(e) = &s.log_error {
+                            log_error = Some(format!("{}: {e}", d.join("run.mcap").display()));
+                        }
+                    })
+                    .map_err(|e| e.to_string()),
                 Err(e) => {
                     log_error = Some(format!("{}: {e}", d.display()));
                     run::simulate(&task, &RunOptions::default(), &mut ())
@@ -297,14 +304,17 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
             .collect();
         let progress = bar(to_log.len(), opts.progress, "failed runs logged");
         let logged = AtomicUsize::new(0);
+        let log_errors: std::sync::Mutex<Vec<String>> = Default::default();
         pool.install(|| {
             to_log.par_iter().for_each(|spec| {
                 if run::INTERRUPT.load(Ordering::Relaxed) {
                     return;
                 }
                 let d = dir.join("logs").join(def.run_name(spec));
-                if run_one(plan, spec, Some(&d)).is_some() {
+                if let Some((_, log_error)) = run_one(plan, spec, Some(&d)) {
                     logged.fetch_add(1, Ordering::Relaxed);
+                    let mut errs = log_errors.lock().unwrap_or_else(|e| e.into_inner());
+                    errs.extend(log_error);
                 }
                 if let Some(b) = &progress {
                     b.inc(1);
@@ -315,6 +325,8 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
             b.finish_and_clear();
         }
         out.logged = logged.into_inner();
+        out.warnings
+            .extend(log_errors.into_inner().unwrap_or_default());
     }
     let recs = results::read_all(dir, def);
     tabulate(dir, def, &recs, &mut out);
