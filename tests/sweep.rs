@@ -50,6 +50,24 @@ value = "controller.rms_joint_velocity_error_impacting_leg_normalized"
     )
 }
 
+/// A one-trial sweep of 0.05 s walks over `world.mu` with the values `values` (a TOML line).
+fn mu_sweep(name: &str, values: &str) -> String {
+    format!(
+        r#"name = "{name}"
+task = "{}"
+trials = 1
+seed = 5
+set = {{ duration = 0.05 }}
+success = 'controller.impact_mode == "Invariant"'
+
+[[parameters]]
+path = "world.mu"
+{values}
+"#,
+        task()
+    )
+}
+
 fn write_sweep(dir: &Path, text: &str) -> PathBuf {
     std::fs::create_dir_all(dir).expect("mkdir");
     let p = dir.join("sweep.toml");
@@ -405,21 +423,7 @@ fn bad_sweep_files_are_reported_at_their_line() {
 #[test]
 fn a_large_grid_points_to_cells_csv() {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let text = format!(
-        r#"name = "grid"
-task = "{}"
-trials = 1
-seed = 5
-set = {{ duration = 0.05 }}
-success = 'controller.impact_mode == "Invariant"'
-
-[[parameters]]
-path = "world.mu"
-linspace = [0.6, 0.8, 17]
-"#,
-        task()
-    );
-    let file = write_sweep(tmp.path(), &text);
+    let file = write_sweep(tmp.path(), &mu_sweep("grid", "linspace = [0.6, 0.8, 17]"));
     let out = tmp.path().join("out");
     let stdout = ok(&run(&["sweep", s(&file), "--out", s(&out)]));
     assert!(stdout.contains("17/17 runs done"), "{stdout}");
@@ -438,21 +442,7 @@ linspace = [0.6, 0.8, 17]
 #[test]
 fn a_sweep_whose_files_cannot_be_written_exits_1_and_resumes() {
     let tmp = tempfile::tempdir().expect("tempdir");
-    let text = format!(
-        r#"name = "blocked"
-task = "{}"
-trials = 1
-seed = 5
-set = {{ duration = 0.05 }}
-success = 'controller.impact_mode == "Invariant"'
-
-[[parameters]]
-path = "world.mu"
-values = [0.6, 0.8]
-"#,
-        task()
-    );
-    let file = write_sweep(tmp.path(), &text);
+    let file = write_sweep(tmp.path(), &mu_sweep("blocked", "values = [0.6, 0.8]"));
     let out = tmp.path().join("out");
     let blocker = out.join("results.csv");
     std::fs::create_dir_all(blocker.join("x")).expect("mkdir");
