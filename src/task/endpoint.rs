@@ -937,7 +937,10 @@ pub fn run_endpoint(
                 Ok(())
             })();
             if let Err(e) = res {
-                log_error.get_or_insert(e.to_string());
+                // The first error stops logging, as in `ctl run` (the recorder, dropped,
+                // finishes the file as far as it can); the control loop goes on.
+                log_error.get_or_insert(super::logging::stopped(t, &e));
+                rec = None;
             }
         }
         last_states = link.stats.states;

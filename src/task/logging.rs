@@ -330,7 +330,7 @@ fn write_json<T: serde::Serialize>(
 
 /// The text of the error that stopped logging at simulated time `t`. The file keeps what was
 /// written before (up to its last complete chunk) and reads back as unfinished.
-fn stopped(t: f64, e: &LogError) -> String {
+pub(crate) fn stopped(t: f64, e: &LogError) -> String {
     format!("logging stopped at t = {t:.3} s: {e}")
 }
 
