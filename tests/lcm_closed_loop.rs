@@ -809,41 +809,29 @@ fn cassie_jump_over_memq_matches_the_in_process_run() {
 }
 
 /// Against a robot, a log the disk cannot take (here /dev/full, where every write fails with
-/// ENOSPC) does not stop the control loop: the run goes on to its end, and the summary's
-/// `log_error` names the file, the system's reason and the robot time logging stopped at.
+/// ENOSPC) stops the run before any command is sent, with an error that names the file and the
+/// system's reason, rather than controlling the robot unlogged; no robot needs to be there.
 #[cfg(target_os = "linux")]
 #[test]
-fn an_endpoint_whose_log_cannot_be_written_keeps_control_and_says_so() {
+fn an_endpoint_whose_log_cannot_be_written_does_not_start() {
     if !Path::new("/dev/full").exists() {
         eprintln!("skipped: no /dev/full on this machine");
         return;
     }
-    let _one_at_a_time = real_time();
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/tray_rest.toml");
-    let sets = vec![("duration".to_string(), "0.3".to_string())];
-    let task = ctl::config::load_task(&p, &sets).unwrap();
-    let url = "memq://closed_loop_full_disk";
-    let serve_task = task.clone();
-    let server =
-        std::thread::spawn(move || serve_sim(&serve_task, &ServeOptions::new(url), &mut ()));
+    let task = rabbit();
     let opts = EndpointOptions {
-        url: url.into(),
-        duration: None,
-        connect_timeout: 20.0,
+        url: "memq://closed_loop_full_disk".into(),
+        duration: Some(0.1),
+        connect_timeout: 0.5,
         lost_timeout: 1.0,
     };
-    let c = run_endpoint(&task, &opts, Some(Path::new("/dev/full")), "").unwrap();
-    let (s, _) = server.join().unwrap().unwrap();
-    assert_eq!(c.ending, Ending::Completed, "{:?}", c.faults);
-    assert_eq!(s.ending, Ending::Completed, "{:?}", s.faults);
-    let e = c.log_error.expect("the log's error is reported");
+    let e = run_endpoint(&task, &opts, Some(Path::new("/dev/full")), "")
+        .unwrap_err()
+        .to_string();
     assert!(
-        e.contains("/dev/full")
-            && e.contains("No space left on device")
-            && e.contains("logging stopped at t = "),
+        e.contains("/dev/full") && e.contains("No space left on device"),
         "{e}"
     );
-    assert!(c.ticks > 200, "{} ticks", c.ticks);
 }
 
 /// serve-sim applies the task's `[[perturbations]]` as the in-process run does (the same

@@ -205,8 +205,8 @@ fn bad_input_is_a_clear_error_not_a_panic() {
 }
 
 /// A log that cannot be written whole (the disk fills up; here `run.mcap` is /dev/full) is
-/// reported, not lost silently: the summary's `log_error` names the file, the system's reason
-/// and the simulated time logging stopped at, and `summary.json` still gets written. (`ctl run`
+/// reported, not lost silently: the summary's `log_error` names the file and the system's
+/// reason, and `summary.json` still gets written. (`ctl run`
 /// prints it to stderr even with --quiet and exits with 1.)
 #[cfg(target_os = "linux")]
 #[test]
@@ -223,10 +223,11 @@ fn a_log_the_disk_cannot_take_is_reported_in_the_summary() {
     std::os::unix::fs::symlink("/dev/full", &log).unwrap();
     let summary = ctl::task::folder::run_in_folder(&task, dir.path(), &mut (), None).unwrap();
     let err = summary.log_error.expect("the log's error is reported");
+    // Opening the log writes its attachments through, so a full disk shows there.
     assert!(
-        err.contains(&log.display().to_string())
-            && err.contains("No space left on device")
-            && err.contains("logging stopped at t = "),
+        err.starts_with("not written: ")
+            && err.contains(&log.display().to_string())
+            && err.contains("No space left on device"),
         "{err}"
     );
     // The run itself went on to its end, and its summary says what happened to the log.

@@ -660,6 +660,9 @@ impl EndpointLog {
             task.robot.urdf_text.as_bytes(),
         )?;
         rec.attach("resolved.toml", "application/toml", config.as_bytes())?;
+        // The attachments are written through (each flushes the file) before the robot is
+        // controlled: a disk that is already full stops the run here, not silently later.
+        rec.sync()?;
         Ok(Self {
             rec,
             objects,
@@ -965,7 +968,7 @@ pub fn run_endpoint(
         let t = s.duration.max(0.0);
         let _ = r.event(t, Level::Info, &format!("run ended: {:?}", s.ending));
         if let Err(e) = r.rec.finish() {
-            log_error.get_or_insert(e.to_string());
+            log_error.get_or_insert(format!("finishing the log: {e}"));
         }
     }
     s.log_error = log_error;
