@@ -25,7 +25,8 @@ pub struct RunArgs {
     /// Folder in which the run folder is made.
     #[arg(long, default_value = "runs")]
     out: PathBuf,
-    /// No progress bar and no summary on stderr/stdout except the run folder.
+    /// No progress bar and no summary on stderr/stdout except the run folder (and errors, such
+    /// as a log the disk could not take).
     #[arg(long)]
     quiet: bool,
     /// Also serve the run's channels live on a Foxglove WebSocket server on localhost, paced at
