@@ -202,6 +202,21 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     );
     // Nothing was run, so no run folder.
     assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 0);
+
+    // `--out` naming a file, not a folder.
+    let file = tmp.path().join("a_file");
+    std::fs::write(&file, "").unwrap();
+    let o = ctl()
+        .args(["run", "tasks/cassie_drop.toml", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("a_file") && err.contains("it is a file, not a folder"),
+        "{err}"
+    );
 }
 
 /// A log that cannot be written whole (the disk fills up; here `run.mcap` is /dev/full) is

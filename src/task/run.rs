@@ -812,6 +812,13 @@ pub fn simulate(
 /// different processes get different folders (checking `exists()` first would let both take
 /// the same one and overwrite each other's files).
 pub fn make_run_dir(out: &Path, task: &str) -> std::io::Result<PathBuf> {
+    if out.exists() && !out.is_dir() {
+        // create_dir_all would only say "File exists".
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::AlreadyExists,
+            "it is a file, not a folder",
+        ));
+    }
     std::fs::create_dir_all(out)?;
     let stamp = utc_stamp();
     let mut dir = out.join(format!("{task}-{stamp}"));
