@@ -253,6 +253,68 @@ fn a_log_the_disk_cannot_take_is_reported_in_the_summary() {
     assert_eq!(written["log_error"].as_str(), Some(err.as_str()));
 }
 
+/// Ctrl-C (SIGINT), and SIGTERM as Slurm sends at a job's time limit, end a run cleanly: it
+/// stops at the next step, says so, exits with 1, and its log is finished (summary and index
+/// written), not cut off, with the run's end on `/events`.
+#[cfg(unix)]
+#[test]
+fn a_signal_ends_the_run_with_a_finished_log() {
+    for signal in ["INT", "TERM"] {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut child = ctl()
+            .args([
+                "run",
+                "tasks/cassie_stand.toml",
+                "--duration",
+                "600",
+                "--quiet",
+            ])
+            .arg("--out")
+            .arg(tmp.path())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Wait until the run is stepping (its log exists), then signal it.
+        let started = std::time::Instant::now();
+        let log = loop {
+            let found = std::fs::read_dir(tmp.path())
+                .unwrap()
+                .flatten()
+                .map(|e| e.path().join("run.mcap"))
+                .find(|p| p.exists());
+            if let Some(p) = found {
+                break p;
+            }
+            assert!(started.elapsed().as_secs() < 60, "SIG{signal}: no run.mcap");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        let killed = Command::new("kill")
+            .args([format!("-{signal}"), child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+        let o = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "SIG{signal}: {stderr}");
+        let dir = log.parent().unwrap();
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["ending"], "interrupted", "SIG{signal}");
+        assert!(
+            summary["log_error"].is_null(),
+            "SIG{signal}: {}",
+            summary["log_error"]
+        );
+        let end = summary["duration"].as_f64().unwrap();
+        assert!(end > 0.0 && end < 600.0, "SIG{signal}: ended at {end} s");
+        let report = ctl::log::read_log(&log).unwrap();
+        assert!(report.finished, "SIG{signal}: {:?}", report.stopped);
+    }
+}
+
 /// Runs started at the same moment (two terminals, a shell loop with `&`) get different run
 /// folders: the folder is claimed atomically, not after an `exists()` check that two
 /// processes can both pass and then write into one folder.
