@@ -261,7 +261,7 @@ fn a_log_the_disk_cannot_take_is_reported_in_the_summary() {
 fn a_signal_ends_the_run_with_a_finished_log() {
     for signal in ["INT", "TERM"] {
         let tmp = tempfile::tempdir().unwrap();
-        let mut child = ctl()
+        let child = ctl()
             .args([
                 "run",
                 "tasks/cassie_stand.toml",
