@@ -292,9 +292,18 @@ fn a_signal_ends_the_run_with_a_finished_log() {
         std::thread::sleep(std::time::Duration::from_millis(300));
         let killed = Command::new("kill")
             .args([format!("-{signal}"), child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(killed.success());
+            .status();
+        match killed {
+            Ok(k) => assert!(k.success(), "kill -{signal} failed"),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                eprintln!("skipped: no `kill` command on this machine");
+                let mut child = child;
+                let _ = child.kill();
+                let _ = child.wait();
+                return;
+            }
+            Err(e) => panic!("kill: {e}"),
+        }
         let o = child.wait_with_output().unwrap();
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "SIG{signal}: {stderr}");
