@@ -331,6 +331,62 @@ fn two_processes_over_udpm(rel: &str, rate: f64) -> Option<(serde_json::Value, s
     Some((find("serve"), find("ctl")))
 }
 
+/// `ctl run --endpoint` interrupted (SIGINT, as Ctrl-C; SIGTERM takes the same path) goes to
+/// safe mode and keeps sending its safe torques for `SAFE_STOP` (0.5 s) of robot time before it
+/// stops, so the robot's last commands are safe ones: exit 1, ending `interrupted`, the e-stop
+/// as the safe-mode cause, the loop's end 0.5 s after the interrupt, the log finished. Two
+/// processes over UDP multicast in the test's own network namespace (skipped without one).
+#[test]
+fn an_interrupted_controller_sends_safe_mode_before_it_stops() {
+    let _one_at_a_time = real_time();
+    let exe = env!("CARGO_BIN_EXE_ctl");
+    let t = Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/rabbit_walk.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().display();
+    let url = "udpm://239.255.76.67:7667?ttl=0";
+    let sh = format!(
+        "{exe} serve-sim {t} --endpoint '{url}' --duration 4 --out {out}/serve --quiet --wait 20 & sp=$!; \
+         {exe} run {t} --endpoint '{url}' --duration 30 --out {out}/ctl --quiet & cp=$!; \
+         sleep 2; kill -INT $cp; wait $cp; rc=$?; wait $sp; echo \"rc=$rc\"",
+        t = t.display()
+    );
+    let Some(o) = in_own_netns(&sh) else {
+        return;
+    };
+    let text = String::from_utf8_lossy(&o.stdout);
+    println!("{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("rc=1"), "{text}");
+    let run = std::fs::read_dir(dir.path().join("ctl"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ending"], "interrupted", "{s}");
+    let cause = s["safe_mode"].as_str().unwrap_or_default();
+    assert!(cause.contains("interrupted"), "safe mode: {cause}");
+    let faults: Vec<&str> = s["faults"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|f| f.as_str())
+        .collect();
+    let at: f64 = faults
+        .iter()
+        .find_map(|f| f.strip_prefix("interrupted at t = "))
+        .and_then(|r| r.trim_end_matches(" s").parse().ok())
+        .unwrap_or_else(|| panic!("no interrupt in {faults:?}"));
+    let end = s["duration"].as_f64().unwrap();
+    assert!(
+        (end - at - ctl::task::endpoint::SAFE_STOP).abs() < 0.05,
+        "interrupted at {at} s, ended at {end} s"
+    );
+    let report = ctl::log::read_log(run.join("run.mcap")).unwrap();
+    assert!(report.finished, "{:?}", report.stopped);
+}
+
 #[test]
 fn rabbit_walk_between_two_processes_over_udpm() {
     let _one_at_a_time = real_time();

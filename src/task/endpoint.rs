@@ -9,7 +9,9 @@
 //!   controller with per-tick diagnostics (the OSC controllers,
 //!   [`super::controller::Controller::diagnostics`]) publishes them each tick as
 //!   `lcmt_osc_output` on the robot's `lcm.diagnostics_channel`, after the command, and the
-//!   log records the same message as JSON on `/osc`.
+//!   log records the same message as JSON on `/osc`. Interrupted (Ctrl-C, SIGTERM), it goes
+//!   to safe mode (an e-stop: the robot's damping or zero torques) and sends that for
+//!   [`SAFE_STOP`] of robot time before it stops, so the robot's last commands are safe ones.
 //! - [`serve_sim`] (`ctl serve-sim TASK --endpoint URL`): the simulator as the robot process
 //!   ([`RobotServer`]): real time (or `rate` × real time), state published at the robot's
 //!   `lcm.state_rate` (2 kHz, as the issue and Cassie's state estimator), the newest torques
@@ -717,6 +719,10 @@ fn endpoint_coordinates(
     Ok((q, v, objects))
 }
 
+/// How long a run against a robot that is interrupted (Ctrl-C, SIGTERM) sends safe-mode
+/// torques (the robot's `safe_action`, damping or zero) before it stops, in robot time (s).
+pub const SAFE_STOP: f64 = 0.5;
+
 /// Runs the task's controller against a robot process (see the module docs). `log` is the
 /// MCAP file to write, if any; `config` the resolved task TOML attached to it.
 pub fn run_endpoint(
@@ -807,6 +813,8 @@ pub fn run_endpoint(
     let mut object_ages = Vec::new();
     let mut commanded = vec![0.0; actuator_names.len()];
     let mut log_error: Option<String> = None;
+    // Robot time at which an interrupted run stops, once interrupted.
+    let mut stop_at: Option<f64> = None;
     let start = Instant::now();
     let mut next = start;
     let mut last_states = 0;
@@ -818,19 +826,23 @@ pub fn run_endpoint(
         }
         let tick = Instant::now();
         let late = tick.saturating_duration_since(next).as_secs_f64();
-        if INTERRUPT.load(Ordering::Relaxed) {
-            s.ending = Ending::Interrupted;
-            s.faults
-                .push(format!("interrupted at t = {:.3} s", link.time()));
-            break;
-        }
         if let Err(e) = link.poll() {
             s.ending = Ending::Fault;
             s.faults.push(e.to_string());
             break;
         }
         let t = link.time();
-        if t >= duration - 1e-9 {
+        if INTERRUPT.load(Ordering::Relaxed) && stop_at.is_none() {
+            // Ctrl-C / SIGTERM: safe mode (the robot's damping or zero torques), sent for
+            // SAFE_STOP before the loop ends, so that the robot's last commands are safe ones
+            // and not tracking torques it would hold until its own input timeout.
+            s.ending = Ending::Interrupted;
+            s.faults.push(format!("interrupted at t = {t:.3} s"));
+            link.supervisor_mut()
+                .estop(t, "interrupted (Ctrl-C or SIGTERM)");
+            stop_at = Some(t + SAFE_STOP);
+        }
+        if t >= duration - 1e-9 || stop_at.is_some_and(|end| t >= end) {
             break;
         }
         let age = link.state_age().unwrap_or(f64::INFINITY);
