@@ -455,12 +455,16 @@ fn a_sweep_whose_files_cannot_be_written_exits_1_and_resumes() {
         "{stderr}"
     );
     assert!(!stderr.contains("panicked"), "{stderr}");
+    // Its last line is not the path of a table that is not there.
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(!stdout.contains("results.csv"), "{stdout}");
     std::fs::remove_dir_all(&blocker).expect("rm");
     let stdout = ok(&run(&["sweep", s(&file), "--out", s(&out)]));
     assert!(
         stdout.contains("(0 run now, 2 skipped as done)"),
         "{stdout}"
     );
+    assert!(stdout.trim_end().ends_with("results.csv"), "{stdout}");
     let csv = std::fs::read_to_string(&blocker).expect("results.csv");
     assert_eq!(csv.lines().count(), 3, "{csv}");
 }

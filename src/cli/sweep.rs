@@ -174,7 +174,10 @@ fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode
             out.join("cells.csv").display()
         );
     }
-    println!("{}", out.join("results.csv").display());
+    // The last line is the table's path, for scripts; not a table that is not there.
+    if o.results_written {
+        println!("{}", out.join("results.csv").display());
+    }
     if o.interrupted {
         eprintln!("interrupted: rerun the same command to resume");
         return ExitCode::from(1);

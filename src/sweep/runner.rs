@@ -60,6 +60,8 @@ pub struct Outcome {
     pub warnings: Vec<String>,
     /// One line per cell with its success rate and 95 % interval ([`results::cell_line`]).
     pub cells: Vec<String>,
+    /// Whether `results.csv` was written by this call.
+    pub results_written: bool,
 }
 
 /// Why a sweep could not run.
@@ -353,8 +355,9 @@ pub fn tabulate(dir: &Path, def: &Definition, recs: &[RunRecord], out: &mut Outc
         ),
     ] {
         let p = dir.join(name);
-        if let Err(e) = results::write_atomic(&p, text.as_bytes()) {
-            out.warnings.push(format!("{}: {e}", p.display()));
+        match results::write_atomic(&p, text.as_bytes()) {
+            Ok(()) => out.results_written |= name == "results.csv",
+            Err(e) => out.warnings.push(format!("{}: {e}", p.display())),
         }
     }
     if let Some(h) = &def.tables.heatmap {
