@@ -168,10 +168,10 @@ pub fn run(args: RunArgs) -> ExitCode {
         }
     };
     print_summary(&summary, args.quiet);
+    // Said whatever the ending (a match guard would say it only for a completed run).
+    let log_whole = super::log_whole(&dir, summary.log_error.as_deref());
     match summary.ending {
-        run::Ending::Completed if super::log_whole(&dir, summary.log_error.as_deref()) => {
-            ExitCode::SUCCESS
-        }
+        run::Ending::Completed if log_whole => ExitCode::SUCCESS,
         _ => ExitCode::from(1),
     }
 }

@@ -391,9 +391,11 @@ impl Recorder {
 
     /// Stores a file in the log as an MCAP attachment (e.g. `robot.urdf`, `application/xml`;
     /// the resolved config, `application/toml`). Its log time is the latest message time.
+    /// It is written through to the file before this returns, with the writer thread too, so
+    /// a file that cannot be written (a full disk) is an error here, the same way every time.
     ///
     /// # Errors
-    /// [`LogError::Mcap`] or [`LogError::Writer`] if it cannot be written.
+    /// [`LogError::Mcap`], [`LogError::Io`] or [`LogError::Writer`] if it cannot be written.
     pub fn attach(&mut self, name: &str, media_type: &str, data: &[u8]) -> Result<(), LogError> {
         let log_time = self.end_time_ns.unwrap_or(0);
         let sink = self.sink.as_mut().ok_or(LogError::Finished)?;
@@ -403,6 +405,7 @@ impl Recorder {
             data: data.to_vec(),
             log_time,
         })?;
+        sink.sync()?;
         self.chunk_closed();
         Ok(())
     }

@@ -289,7 +289,6 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
         b.finish_and_clear();
     }
     out.ran = ran.into_inner();
-    out.warnings = write_errors.into_inner().unwrap_or_default();
     out.interrupted = run::INTERRUPT.load(Ordering::Relaxed) && out.ran < pending.len();
 
     // Failed runs of this shard get their log (unless they have it already).
@@ -306,7 +305,6 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
             .collect();
         let progress = bar(to_log.len(), opts.progress, "failed runs logged");
         let logged = AtomicUsize::new(0);
-        let log_errors: std::sync::Mutex<Vec<String>> = Default::default();
         pool.install(|| {
             to_log.par_iter().for_each(|spec| {
                 if run::INTERRUPT.load(Ordering::Relaxed) {
@@ -315,7 +313,7 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
                 let d = dir.join("logs").join(def.run_name(spec));
                 if let Some((_, log_error)) = run_one(plan, spec, Some(&d)) {
                     logged.fetch_add(1, Ordering::Relaxed);
-                    let mut errs = log_errors.lock().unwrap_or_else(|e| e.into_inner());
+                    let mut errs = write_errors.lock().unwrap_or_else(|e| e.into_inner());
                     errs.extend(log_error);
                 }
                 if let Some(b) = &progress {
@@ -327,9 +325,9 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
             b.finish_and_clear();
         }
         out.logged = logged.into_inner();
-        out.warnings
-            .extend(log_errors.into_inner().unwrap_or_default());
     }
+    // The files either pass could not write (tabulate adds the tables' own).
+    out.warnings = write_errors.into_inner().unwrap_or_default();
     let recs = results::read_all(dir, def);
     tabulate(dir, def, &recs, &mut out);
     out.wall_time = start.elapsed().as_secs_f64();

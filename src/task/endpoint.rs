@@ -661,10 +661,9 @@ impl EndpointLog {
             "application/xml",
             task.robot.urdf_text.as_bytes(),
         )?;
+        // Attachments are written through: a disk that is already full stops the run here,
+        // before the robot is controlled.
         rec.attach("resolved.toml", "application/toml", config.as_bytes())?;
-        // The attachments are written through (each flushes the file) before the robot is
-        // controlled: a disk that is already full stops the run here, not silently later.
-        rec.sync()?;
         Ok(Self {
             rec,
             objects,

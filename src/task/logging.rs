@@ -165,10 +165,8 @@ impl RunLogger {
         let desc = rec.channel::<RobotDescription>(topics::ROBOT_DESCRIPTION, ())?;
         rec.write(&desc, 0.0, Description::urdf(urdf))?;
         rec.attach("robot.urdf", "application/xml", urdf.as_bytes())?;
+        // Attachments are written through: a disk that is already full shows here.
         rec.attach("resolved.toml", "application/toml", config.as_bytes())?;
-        // The attachments are written through (each flushes the file): a disk that is already
-        // full shows here, the same way on every run, rather than at some later write.
-        rec.sync()?;
         let n = link_frames.len();
         Ok(Self {
             rec: Some(rec),
