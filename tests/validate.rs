@@ -664,3 +664,51 @@ fn junk_input_is_reported_not_panicked_on() {
     let run = ctl(&["validate"], &d.join("no_tomls"));
     assert_eq!(run.code, Some(2), "{}", run.stderr);
 }
+
+#[test]
+fn a_sweep_file_outside_sweeps_is_recognised_by_its_task_key() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let task = root().join("tasks/jump.toml");
+    let body = |path: &str| {
+        format!(
+            "name = \"study\"\ntask = {task:?}\ntrials = 2\nseed = 1\nmetrics = [\"controller.input_cost\"]\n\
+             success = \"success.ok\"\n\n[[parameters]]\npath = \"{path}\"\nvalues = [0.0, 0.05]\n",
+        )
+    };
+    std::fs::write(
+        dir.path().join("good.toml"),
+        body("controller.osc.impact_window"),
+    )
+    .expect("write");
+    std::fs::write(
+        dir.path().join("bad.toml"),
+        body("controller.osc.impact_windw"),
+    )
+    .expect("write");
+
+    let run = ctl(&["validate", "good.toml"], dir.path());
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    assert_eq!(
+        count_in_summary(run.stdout.trim_end(), "sweep"),
+        1,
+        "{}",
+        run.stdout
+    );
+
+    // Checked as a sweep (the parameter against the task), not rejected as unclassified.
+    let run = ctl(&["validate", "bad.toml"], dir.path());
+    assert_eq!(run.code, Some(1), "{}", run.stderr);
+    let found = problems(&run.stderr);
+    assert_eq!(found.len(), 1, "{}", run.stderr);
+    assert_eq!(
+        (found[0].file.as_str(), found[0].line),
+        ("bad.toml", 9),
+        "{}",
+        run.stderr
+    );
+    assert!(
+        found[0].message.contains("unknown key `impact_windw`"),
+        "{}",
+        run.stderr
+    );
+}

@@ -25,9 +25,9 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Check robot, task and gains TOML files and report every problem.
+    /// Check robot, task, gains and sweep TOML files and report every problem.
     Validate {
-        /// Files or folders (default: robots/ tasks/ gains/).
+        /// Files or folders (default: robots/ tasks/ gains/ sweeps/).
         paths: Vec<std::path::PathBuf>,
     },
     /// Run a task in the simulator and write runs/<task>-<UTC stamp>/.

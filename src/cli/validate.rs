@@ -4,7 +4,8 @@
 //! with the offending line underlined, on stderr, then a summary line; exit 1 if there are
 //! problems. Clean: the summary (`checked 12 files (5 robots, 2 tasks, 5 gains): no problems`)
 //! on stdout and exit 0. Without arguments it checks `robots/`, `tasks/`, `gains/` and
-//! `sweeps/` of the current folder. Sweep files (those in a `sweeps/` folder) get `ctl sweep`'s
+//! `sweeps/` of the current folder. Sweep files (those in a `sweeps/` folder, or with a top-level
+//! `task` key) get `ctl sweep`'s
 //! own check: the file, the task it names, and every parameter value applied to that task.
 
 use crate::config::{render_all, validate_paths, ConfigError, Report};
@@ -15,11 +16,19 @@ use std::process::ExitCode;
 /// The folders checked when no path is given.
 const DEFAULT_FOLDERS: [&str; 4] = ["robots", "tasks", "gains", "sweeps"];
 
-/// Whether `path` is a sweep file: a `.toml` in a folder called `sweeps`.
+/// Whether `path` is a sweep file: a `.toml` in a folder called `sweeps`, or one elsewhere
+/// whose top level names a `task` and has no task key of its own (`duration`). A file that
+/// does not parse is left to the robot/task/gains check, which reports the syntax error.
 fn is_sweep(path: &Path) -> bool {
-    path.parent()
+    let in_sweeps = path
+        .parent()
         .and_then(Path::file_name)
-        .is_some_and(|n| n == "sweeps")
+        .is_some_and(|n| n == "sweeps");
+    in_sweeps
+        || std::fs::read_to_string(path)
+            .ok()
+            .and_then(|text| text.parse::<toml::Table>().ok())
+            .is_some_and(|t| t.contains_key("task") && !t.contains_key("duration"))
 }
 
 /// Checks robot/task/gains files with [`validate_paths`] and sweep files with the sweep plan.

@@ -220,8 +220,8 @@ pub(crate) fn detect_kind(path: &Path) -> Result<ConfigKind, ConfigErrors> {
             },
         );
         e.expected = Some(
-            "expected a file in robots/, tasks/ or gains/, or a top-level `urdf` (robot), \
-             `duration` (task) or `osc`/`c3` (gains) key"
+            "expected a file in robots/, tasks/, gains/ or sweeps/, or a top-level `urdf` \
+             (robot), `duration` (task), `osc`/`c3` (gains) or `task` (sweep) key"
                 .to_owned(),
         );
         let mut errors = single(e);
