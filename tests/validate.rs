@@ -712,3 +712,35 @@ fn a_sweep_file_outside_sweeps_is_recognised_by_its_task_key() {
         run.stderr
     );
 }
+
+#[test]
+fn a_sweeps_set_can_index_an_array_with_a_quoted_path() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let task = root().join("tasks/tray_rotate.toml");
+    let body = |index: usize| {
+        format!(
+            "task = {task:?}\ntrials = 1\nmetrics = [\"controller.tray.final_position_error\"]\n\
+             success = \"controller.tray.success\"\nset = {{ \"world.objects[{index}].mu\" = 0.8 }}\n",
+        )
+    };
+    std::fs::write(dir.path().join("good.toml"), body(0)).expect("write");
+    std::fs::write(dir.path().join("bad.toml"), body(3)).expect("write");
+    let run = ctl(&["validate", "good.toml"], dir.path());
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    // The path is applied to the task, so an index past the task's one object is reported.
+    let run = ctl(&["validate", "bad.toml"], dir.path());
+    assert_eq!(run.code, Some(1), "{}", run.stderr);
+    let found = problems(&run.stderr);
+    assert_eq!(found.len(), 1, "{}", run.stderr);
+    assert_eq!(
+        (found[0].file.as_str(), found[0].line),
+        ("bad.toml", 5),
+        "{}",
+        run.stderr
+    );
+    assert!(
+        found[0].message.contains("world.objects[3].mu"),
+        "{}",
+        run.stderr
+    );
+}

@@ -14,7 +14,7 @@
 //! trials = 2                                # per cell (default 1)
 //! seed = 0                                  # trial k runs with sim.seed = seed + k
 //! log = "failures"                          # "none" | "failures" (default) | "all"
-//! set = { duration = 0.2 }                  # fixed overrides (dotted keys allowed)
+//! set = { duration = 0.2 }                  # fixed overrides (dotted keys; "a[0].b" = .. indexes)
 //! metrics = ["controller.osc_tick.p50_us", "max_penetration"]
 //! success = 'ending == "completed"'         # or "controller.success", 'max_penetration < 1e-3'
 //! normalize = ["max_penetration"]
@@ -344,13 +344,16 @@ pub fn linspace(start: f64, stop: f64, n: usize) -> Vec<f64> {
     }
 }
 
-/// Flattens nested tables of `set` into dotted paths (arrays and scalars are values).
+/// Flattens nested tables of `set` into dotted paths (arrays and scalars are values). A quoted
+/// key with an array index (`"world.objects[0].mu"`) is a `--set` path as written, since
+/// nested tables cannot index an array; any other key with special characters is one key.
 fn flatten(prefix: &str, t: &toml::Table, out: &mut Vec<(String, String)>) {
     for (k, v) in t {
         let needs_quotes = !k
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-        let key = if needs_quotes {
+        let indexed_path = k.contains('[') && super::overrides::check_path(k).is_ok();
+        let key = if needs_quotes && !indexed_path {
             format!("\"{k}\"")
         } else {
             k.clone()
@@ -730,6 +733,22 @@ mod tests {
                 ("controller.osc.w_lambda".to_owned(), "1e-5".to_owned()),
                 ("duration".to_owned(), "0.5".to_owned()),
                 ("world.name".to_owned(), "\"a\"".to_owned()),
+            ]
+        );
+        // An indexed path in a quoted key stays a path; other quoted keys stay one key.
+        let t: toml::Table = toml::from_str(
+            "set = { \"world.objects[0].mu\" = 0.8, world.\"a b\" = 1, initial.\"x.y\" = 2 }",
+        )
+        .expect("toml");
+        let mut out = Vec::new();
+        flatten("", t["set"].as_table().expect("table"), &mut out);
+        out.sort();
+        assert_eq!(
+            out,
+            vec![
+                ("initial.\"x.y\"".to_owned(), "2".to_owned()),
+                ("world.\"a b\"".to_owned(), "1".to_owned()),
+                ("world.objects[0].mu".to_owned(), "0.8".to_owned()),
             ]
         );
         assert_eq!(value_text(&toml::Value::Float(2.0)), "2.0");
