@@ -697,20 +697,7 @@ fn a_sweep_file_outside_sweeps_is_recognised_by_its_task_key() {
 
     // Checked as a sweep (the parameter against the task), not rejected as unclassified.
     let run = ctl(&["validate", "bad.toml"], dir.path());
-    assert_eq!(run.code, Some(1), "{}", run.stderr);
-    let found = problems(&run.stderr);
-    assert_eq!(found.len(), 1, "{}", run.stderr);
-    assert_eq!(
-        (found[0].file.as_str(), found[0].line),
-        ("bad.toml", 9),
-        "{}",
-        run.stderr
-    );
-    assert!(
-        found[0].message.contains("unknown key `impact_windw`"),
-        "{}",
-        run.stderr
-    );
+    one_problem_at(&run, "bad.toml", 9, "unknown key `impact_windw`");
 }
 
 #[test]
@@ -729,18 +716,19 @@ fn a_sweeps_set_can_index_an_array_with_a_quoted_path() {
     assert_eq!(run.code, Some(0), "{}", run.stderr);
     // The path is applied to the task, so an index past the task's one object is reported.
     let run = ctl(&["validate", "bad.toml"], dir.path());
+    one_problem_at(&run, "bad.toml", 5, "world.objects[3].mu");
+}
+
+/// Requires exactly one problem in `run`'s report, at `file:line`, whose message contains `text`.
+fn one_problem_at(run: &Run, file: &str, line: usize, text: &str) {
     assert_eq!(run.code, Some(1), "{}", run.stderr);
     let found = problems(&run.stderr);
     assert_eq!(found.len(), 1, "{}", run.stderr);
     assert_eq!(
         (found[0].file.as_str(), found[0].line),
-        ("bad.toml", 5),
+        (file, line),
         "{}",
         run.stderr
     );
-    assert!(
-        found[0].message.contains("world.objects[3].mu"),
-        "{}",
-        run.stderr
-    );
+    assert!(found[0].message.contains(text), "{}", run.stderr);
 }

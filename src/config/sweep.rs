@@ -718,38 +718,42 @@ mod tests {
         assert!(SuccessCriterion::parse("ending == completed").is_err());
     }
 
+    /// The sorted `--set` paths and values of a sweep file's `set = {...}` line.
+    fn flattened(set_line: &str) -> Vec<(String, String)> {
+        let t: toml::Table = toml::from_str(set_line).expect("toml");
+        let mut out = Vec::new();
+        flatten("", t["set"].as_table().expect("table"), &mut out);
+        out.sort();
+        out
+    }
+
     #[test]
     fn set_tables_flatten_to_dotted_paths() {
-        let t: toml::Table = toml::from_str(
-            "set = { duration = 0.5, controller.osc.w_lambda = 1e-5, world.name = \"a\" }",
-        )
-        .expect("toml");
-        let mut out = Vec::new();
-        flatten("", t["set"].as_table().expect("table"), &mut out);
-        out.sort();
+        let pairs = |v: &[(&str, &str)]| -> Vec<(String, String)> {
+            v.iter()
+                .map(|(k, x)| (k.to_string(), x.to_string()))
+                .collect()
+        };
         assert_eq!(
-            out,
-            vec![
-                ("controller.osc.w_lambda".to_owned(), "1e-5".to_owned()),
-                ("duration".to_owned(), "0.5".to_owned()),
-                ("world.name".to_owned(), "\"a\"".to_owned()),
-            ]
+            flattened(
+                "set = { duration = 0.5, controller.osc.w_lambda = 1e-5, world.name = \"a\" }"
+            ),
+            pairs(&[
+                ("controller.osc.w_lambda", "1e-5"),
+                ("duration", "0.5"),
+                ("world.name", "\"a\""),
+            ])
         );
         // An indexed path in a quoted key stays a path; other quoted keys stay one key.
-        let t: toml::Table = toml::from_str(
-            "set = { \"world.objects[0].mu\" = 0.8, world.\"a b\" = 1, initial.\"x.y\" = 2 }",
-        )
-        .expect("toml");
-        let mut out = Vec::new();
-        flatten("", t["set"].as_table().expect("table"), &mut out);
-        out.sort();
         assert_eq!(
-            out,
-            vec![
-                ("initial.\"x.y\"".to_owned(), "2".to_owned()),
-                ("world.\"a b\"".to_owned(), "1".to_owned()),
-                ("world.objects[0].mu".to_owned(), "0.8".to_owned()),
-            ]
+            flattened(
+                "set = { \"world.objects[0].mu\" = 0.8, world.\"a b\" = 1, initial.\"x.y\" = 2 }"
+            ),
+            pairs(&[
+                ("initial.\"x.y\"", "2"),
+                ("world.\"a b\"", "1"),
+                ("world.objects[0].mu", "0.8"),
+            ])
         );
         assert_eq!(value_text(&toml::Value::Float(2.0)), "2.0");
         assert_eq!(value_text(&toml::Value::Integer(2)), "2");
