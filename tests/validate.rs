@@ -290,6 +290,19 @@ fn tray_projections_are_checked_for_the_task_and_each_target() {
 }
 
 #[test]
+fn the_tray_controllers_object_must_be_a_world_object() {
+    check_fixture(
+        "tasks/bad_tray_object.toml",
+        &[(
+            "tasks/bad_tray_object.toml",
+            29,
+            10,
+            "unknown object `tary`",
+        )],
+    );
+}
+
+#[test]
 fn tray_target_xy_is_checked() {
     // The first target is given at the start: it cannot follow where a target left the tray.
     check_fixture(
