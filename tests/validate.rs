@@ -711,6 +711,23 @@ fn a_sweep_file_outside_sweeps_is_recognised_by_its_task_key() {
     // Checked as a sweep (the parameter against the task), not rejected as unclassified.
     let run = ctl(&["validate", "bad.toml"], dir.path());
     one_problem_at(&run, "bad.toml", 9, "unknown key `impact_windw`");
+
+    // In a tasks/ folder the folder decides: the same text is a task with unknown keys.
+    std::fs::create_dir(dir.path().join("tasks")).expect("mkdir");
+    std::fs::write(
+        dir.path().join("tasks/good.toml"),
+        body("controller.osc.impact_window"),
+    )
+    .expect("write");
+    let run = ctl(&["validate", "tasks/good.toml"], dir.path());
+    assert_eq!(run.code, Some(1), "{}", run.stderr);
+    assert!(
+        problems(&run.stderr)
+            .iter()
+            .any(|p| p.file == "tasks/good.toml" && p.message.contains("unknown key `task`")),
+        "{}",
+        run.stderr
+    );
 }
 
 #[test]

@@ -16,19 +16,22 @@ use std::process::ExitCode;
 /// The folders checked when no path is given.
 const DEFAULT_FOLDERS: [&str; 4] = ["robots", "tasks", "gains", "sweeps"];
 
-/// Whether `path` is a sweep file: a `.toml` in a folder called `sweeps`, or one elsewhere
-/// whose top level names a `task` and has no task key of its own (`duration`). A file that
-/// does not parse is left to the robot/task/gains check, which reports the syntax error.
+/// Whether `path` is a sweep file: a `.toml` in a folder called `sweeps`, or one outside the
+/// robot, task and gains folders whose top level names a `task` and has no task key of its own
+/// (`duration`). A file that does not parse is left to the robot/task/gains check, which
+/// reports the syntax error.
 fn is_sweep(path: &Path) -> bool {
-    let in_sweeps = path
-        .parent()
-        .and_then(Path::file_name)
-        .is_some_and(|n| n == "sweeps");
-    in_sweeps
-        || std::fs::read_to_string(path)
-            .ok()
-            .and_then(|text| text.parse::<toml::Table>().ok())
-            .is_some_and(|t| t.contains_key("task") && !t.contains_key("duration"))
+    let folder = path.parent().and_then(Path::file_name);
+    if folder.is_some_and(|n| n == "sweeps") {
+        return true;
+    }
+    if folder.is_some_and(|n| ["robots", "tasks", "gains"].iter().any(|k| n == *k)) {
+        return false;
+    }
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|text| text.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("task") && !t.contains_key("duration"))
 }
 
 /// Checks robot/task/gains files with [`validate_paths`] and sweep files with the sweep plan.
