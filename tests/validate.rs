@@ -762,3 +762,41 @@ fn one_problem_at(run: &Run, file: &str, line: usize, text: &str) {
     );
     assert!(found[0].message.contains(text), "{}", run.stderr);
 }
+
+#[test]
+fn a_swept_gains_file_is_relative_to_the_sweep_file() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let gains = std::fs::read_to_string(root().join("gains/tray_wall_c3_sim.toml"))
+        .expect("read gains")
+        .replace(
+            "robot = \"../robots/",
+            &format!("robot = \"{}/robots/", root().display()),
+        );
+    std::fs::create_dir(dir.path().join("study")).expect("mkdir");
+    std::fs::write(dir.path().join("study/g.toml"), gains).expect("write");
+    let task = root().join("tasks/tray_rotate.toml");
+    let body = |values: &str| {
+        format!(
+            "task = {task:?}\ntrials = 1\nmetrics = [\"controller.tray.final_position_error\"]\n\
+             success = \"controller.tray.success\"\n\n[[parameters]]\npath = \"gains\"\n\
+             values = {values}\n",
+        )
+    };
+    std::fs::write(dir.path().join("study/good.toml"), body("[\"g.toml\"]")).expect("write");
+    std::fs::write(
+        dir.path().join("study/bad.toml"),
+        body("[\"g.toml\", \"nope.toml\"]"),
+    )
+    .expect("write");
+    // From a folder where `g.toml` does not exist: it is found next to the sweep file.
+    let run = ctl(&["validate", "study/good.toml"], dir.path());
+    assert_eq!(run.code, Some(0), "{}", run.stderr);
+    let run = ctl(&["validate", "study/bad.toml"], dir.path());
+    one_problem_at(&run, "study/bad.toml", 8, "nope.toml` not found");
+    assert!(
+        run.stderr
+            .contains("(expected a path relative to the sweep file)"),
+        "{}",
+        run.stderr
+    );
+}

@@ -344,6 +344,17 @@ pub fn linspace(start: f64, stop: f64, n: usize) -> Vec<f64> {
     }
 }
 
+/// A `set` or parameter value for `path` with a file reference (`robot`, `controller_robot`,
+/// `gains`) made relative to the sweep file's folder `dir`, as `task` is; other values as given.
+fn sweep_file_value(dir: &Path, path: &str, v: toml::Value) -> toml::Value {
+    match v {
+        toml::Value::String(rel) if ["robot", "controller_robot", "gains"].contains(&path) => {
+            toml::Value::String(join_normalized(dir, Path::new(&rel)).display().to_string())
+        }
+        other => other,
+    }
+}
+
 /// Flattens nested tables of `set` into dotted paths (arrays and scalars are values). A quoted
 /// key with an array index (`"world.objects[0].mu"`) is a `--set` path as written, since
 /// nested tables cannot index an array; any other key with special characters is one key.
@@ -496,10 +507,12 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
             vec![locate(at.join("linspace"))]
         };
         locations.push((locate(at.join("path")), value_locs));
-        parameters.push(SweepParameter {
-            path: p.path.trim().to_owned(),
-            values,
-        });
+        let path = p.path.trim().to_owned();
+        let values = values
+            .into_iter()
+            .map(|v| sweep_file_value(&doc.dir, &path, v))
+            .collect();
+        parameters.push(SweepParameter { path, values });
     }
     // No [[parameters]]: one cell, i.e. `trials` seeded repetitions of the task (with `set`).
     let mut set = Vec::new();
@@ -507,12 +520,11 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
     // File references in `set` are relative to the sweep file, like `task` (a `--set` path is
     // relative to the current folder, so they are rewritten from the sweep file's folder).
     for (k, v) in &mut set {
-        if ["robot", "controller_robot", "gains"].contains(&k.as_str()) {
-            if let toml::Value::String(rel) = super::overrides::parse_value(v) {
-                let p = join_normalized(&doc.dir, Path::new(&rel));
-                *v = value_text(&toml::Value::String(p.display().to_string()));
-            }
-        }
+        *v = value_text(&sweep_file_value(
+            &doc.dir,
+            k,
+            super::overrides::parse_value(v),
+        ));
     }
     set.sort();
     for (k, _) in &set {
@@ -781,6 +793,38 @@ mod tests {
             root.join("robots/cassie_fixed_springs.toml")
                 .canonicalize()
                 .unwrap()
+        );
+    }
+
+    /// A swept gains file is relative to the sweep file as well, and the run then loads it;
+    /// other string parameters are left as written.
+    #[test]
+    fn parameter_file_paths_are_relative_to_the_sweep_file() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let dir = tempfile::tempdir().expect("temp dir");
+        std::fs::create_dir(dir.path().join("studies")).expect("mkdir");
+        let task = root.join("tasks/tray_rotate.toml");
+        let file = dir.path().join("studies/g.toml");
+        std::fs::write(
+            &file,
+            format!(
+                "task = {task:?}\nmetrics = [\"controller.tray.final_position_error\"]\n\
+                 success = \"controller.tray.success\"\n\n[[parameters]]\npath = \"gains\"\n\
+                 values = [\"../gains/a.toml\"]\n\n[[parameters]]\npath = \"name\"\n\
+                 values = [\"../gains/a.toml\"]\n"
+            ),
+        )
+        .expect("write");
+        let sweep = load_sweep(&file).expect("the sweep loads");
+        let gains = &sweep.parameters[0].values[0];
+        assert_eq!(
+            gains.as_str().map(Path::new),
+            Some(dir.path().join("gains/a.toml").as_path()),
+            "{gains}"
+        );
+        assert_eq!(
+            sweep.parameters[1].values[0].as_str(),
+            Some("../gains/a.toml")
         );
     }
 }

@@ -906,8 +906,8 @@ pub(crate) fn check(doc: &Document, loader: &mut Loader) -> (Option<LoadedTask>,
 
 /// Records a broken reference at `key`; returns the loaded value if it is fine.
 /// Loads the file that `key` names (`rel`, resolved by [`resolve`]) with `load`, reporting
-/// its problem at `key`. A missing file given by `--set` gets the hint that such a path is
-/// relative to the current folder.
+/// its problem at `key`. A missing file given by `--set` as a relative path gets the hint that
+/// such a path is relative to the current folder.
 fn reference<T>(
     c: &mut Checker,
     doc: &Document,
@@ -919,11 +919,13 @@ fn reference<T>(
     match load(&path) {
         Ok(v) => Some(v),
         Err((msg, mut expected)) => {
-            if doc.is_overridden(&kp![key]) && !path.is_file() {
+            if doc.is_overridden(&kp![key]) && rel.is_relative() && !path.is_file() {
                 let here = std::env::current_dir()
                     .map(|d| format!(" ({})", d.display()))
                     .unwrap_or_default();
                 expected = format!("a `--set` path relative to the current folder{here}");
+            } else if rel.is_absolute() && !path.is_file() {
+                expected = "an existing file at that absolute path".to_owned();
             }
             c.value(kp![key], msg, expected);
             None

@@ -262,6 +262,17 @@ impl Plan {
         let d = &self.definition;
         let nset = d.set.len();
         let task = self.config.task.display();
+        // A file a sweep names is resolved from the sweep file's folder, so that is the hint
+        // for a missing one (the task loader's hint is about `--set` on the command line).
+        let expected = |key: &str, e: &crate::config::ConfigError| {
+            if ["robot", "controller_robot", "gains"].contains(&key)
+                && e.message.contains("not found")
+            {
+                Some("expected a path relative to the sweep file".to_owned())
+            } else {
+                e.expected.clone()
+            }
+        };
         let mut out = ConfigErrors::default();
         for e in &errors.errors {
             let found = sets.iter().enumerate().find_map(|(k, (key, value))| {
@@ -292,12 +303,12 @@ impl Plan {
                         i,
                         (!unknown).then_some(j),
                         message,
-                        e.expected.clone(),
+                        expected(&sets[k].0, e),
                     ));
                 }
                 Some((k, rest)) if k < nset => {
                     let message = format!("set `{}`: {rest} in task {task}", sets[k].0);
-                    out.extend(self.config.error_at_set(message, e.expected.clone()));
+                    out.extend(self.config.error_at_set(message, expected(&sets[k].0, e)));
                 }
                 _ => out.extend(ConfigErrors {
                     errors: vec![e.clone()],
