@@ -4,9 +4,9 @@
 //! with the offending line underlined, on stderr, then a summary line; exit 1 if there are
 //! problems. Clean: the summary (`checked 12 files (5 robots, 2 tasks, 5 gains): no problems`)
 //! on stdout and exit 0. Without arguments it checks `robots/`, `tasks/`, `gains/` and
-//! `sweeps/` of the current folder. Sweep files (those in a `sweeps/` folder, or with a top-level
-//! `task` key) get `ctl sweep`'s
-//! own check: the file, the task it names, and every parameter value applied to that task.
+//! `sweeps/` of the current folder. Sweep files (those in a `sweeps/` folder, or elsewhere with
+//! a top-level `task` key) get `ctl sweep`'s own check: the file, the task it names, and every
+//! parameter value applied to that task.
 
 use crate::config::{render_all, validate_paths, ConfigError, Report};
 use std::io::Write;

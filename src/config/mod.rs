@@ -49,7 +49,7 @@ pub use robot::{
 };
 pub use sweep::{
     linspace, load_sweep, lookup, value_text, HeatmapConfig, SuccessCriterion, SweepConfig,
-    SweepLog, SweepParameter,
+    SweepLog, SweepParameter, FILE_KEYS as SWEEP_FILE_KEYS,
 };
 pub use task::{
     CommandKnotConfig, ContactLawKind, ControllerConfig, ControllerKind, IdleTimer, InitialNoise,

@@ -344,11 +344,14 @@ pub fn linspace(start: f64, stop: f64, n: usize) -> Vec<f64> {
     }
 }
 
-/// A `set` or parameter value for `path` with a file reference (`robot`, `controller_robot`,
-/// `gains`) made relative to the sweep file's folder `dir`, as `task` is; other values as given.
+/// The task keys that name a file; in a sweep file they are relative to the sweep file.
+pub const FILE_KEYS: [&str; 3] = ["robot", "controller_robot", "gains"];
+
+/// A `set` or parameter value for `path` with a file reference ([`FILE_KEYS`]) made relative
+/// to the sweep file's folder `dir`, as `task` is; other values as given.
 fn sweep_file_value(dir: &Path, path: &str, v: toml::Value) -> toml::Value {
     match v {
-        toml::Value::String(rel) if ["robot", "controller_robot", "gains"].contains(&path) => {
+        toml::Value::String(rel) if FILE_KEYS.contains(&path) => {
             toml::Value::String(join_normalized(dir, Path::new(&rel)).display().to_string())
         }
         other => other,
@@ -796,8 +799,8 @@ mod tests {
         );
     }
 
-    /// A swept gains file is relative to the sweep file as well, and the run then loads it;
-    /// other string parameters are left as written.
+    /// A swept gains file is relative to the sweep file as well; other string parameters are
+    /// left as written.
     #[test]
     fn parameter_file_paths_are_relative_to_the_sweep_file() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));

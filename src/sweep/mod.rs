@@ -265,9 +265,7 @@ impl Plan {
         // A file a sweep names is resolved from the sweep file's folder, so that is the hint
         // for a missing one (the task loader's hint is about `--set` on the command line).
         let expected = |key: &str, e: &crate::config::ConfigError| {
-            if ["robot", "controller_robot", "gains"].contains(&key)
-                && e.message.contains("not found")
-            {
+            if config::SWEEP_FILE_KEYS.contains(&key) && e.message.contains("not found") {
                 Some("expected a path relative to the sweep file".to_owned())
             } else {
                 e.expected.clone()
