@@ -350,12 +350,28 @@ pub fn summary_json(def: &Definition, rates: &[CellRate], errors: usize) -> serd
 }
 
 /// One line per cell for the terminal: `cell 1 (world.mu = 0.8): 17 of 20 succeeded, 85 %
-/// (95 % CI 64-95 %)`. A parameter value longer than 24 characters is shown by its position
-/// in the parameter's list (`value 2 of 3`).
+/// (95 % CI 64-95 %)`. A swept file (`gains`, `robot`, `controller_robot`) is shown by its file
+/// name when the names of the parameter's files differ; any other value longer than 24
+/// characters by its position in the parameter's list (`value 2 of 3`).
 pub fn cell_line(def: &Definition, c: &CellRate) -> String {
+    let file_name = |v: &toml::Value| {
+        v.as_str()
+            .and_then(|s| std::path::Path::new(s).file_name())
+            .map(|n| n.to_string_lossy().into_owned())
+    };
     let params: Vec<String> = cell_params(def, c.cell)
         .map(|(p, value, j)| {
-            let text = value.map(toml_cell).unwrap_or_default();
+            let mut text = value.map(toml_cell).unwrap_or_default();
+            if crate::config::SWEEP_FILE_KEYS.contains(&p.path.as_str()) {
+                let names: Vec<Option<String>> = p.values.iter().map(file_name).collect();
+                let unique = names
+                    .iter()
+                    .enumerate()
+                    .all(|(a, n)| n.is_some() && names.iter().skip(a + 1).all(|m| m != n));
+                if let (true, Some(Some(name))) = (unique, names.get(j)) {
+                    text.clone_from(name);
+                }
+            }
             if text.chars().count() > 24 {
                 format!("{} = value {} of {}", p.path, j + 1, p.values.len())
             } else {
@@ -416,5 +432,59 @@ mod tests {
         let wide = wilson_interval(9, 10, z).unwrap();
         let narrow = wilson_interval(90, 100, z).unwrap();
         assert!(narrow.1 - narrow.0 < 0.5 * (wide.1 - wide.0));
+    }
+
+    /// A sweep of one parameter `path` over string `values`.
+    fn one_parameter(path: &str, values: &[&str]) -> Definition {
+        Definition {
+            name: "t".into(),
+            task: "t.toml".into(),
+            task_hash: String::new(),
+            parameters: vec![SweepParameter {
+                path: path.into(),
+                values: values
+                    .iter()
+                    .map(|v| toml::Value::String((*v).into()))
+                    .collect(),
+            }],
+            trials: 1,
+            seed: 0,
+            set: vec![],
+            tables: super::super::Tables {
+                metrics: vec![],
+                success: crate::config::SuccessCriterion::Path("x".into()),
+                normalize: vec![],
+                heatmap: None,
+                log: crate::config::SweepLog::None,
+            },
+        }
+    }
+
+    #[test]
+    fn swept_files_are_named_by_file_name_when_the_names_differ() {
+        let rate = |cell| CellRate {
+            cell,
+            trials: 2,
+            succeeded: 1,
+        };
+        let gains = [
+            "/a/long/folder/gains/tray_wall_c3.toml",
+            "/a/long/folder/gains/tray_wall_c3_sim.toml",
+        ];
+        let d = one_parameter("gains", &gains);
+        assert!(
+            cell_line(&d, &rate(1)).starts_with("cell 1 (gains = tray_wall_c3_sim.toml): 1 of 2")
+        );
+        // The same file name in two folders: by position, as any long value.
+        let d = one_parameter(
+            "gains",
+            &["/a/long/folder/one/g.toml", "/a/long/folder/two/g.toml"],
+        );
+        assert!(cell_line(&d, &rate(0)).starts_with("cell 0 (gains = value 1 of 2)"));
+        // Not a file key: a long string by position, a short one as written.
+        let d = one_parameter("name", &gains);
+        assert!(cell_line(&d, &rate(0)).starts_with("cell 0 (name = value 1 of 2)"));
+        let d = one_parameter("name", &["a", "b"]);
+        assert!(cell_line(&d, &rate(1)).starts_with("cell 1 (name = b)"));
     }
 }
