@@ -349,10 +349,21 @@ pub fn summary_json(def: &Definition, rates: &[CellRate], errors: usize) -> serd
     out
 }
 
+/// The `name`s of a non-empty list of tables that all have one, joined by `+`.
+fn table_names(v: &toml::Value) -> Option<String> {
+    let list = v.as_array().filter(|a| !a.is_empty())?;
+    let names: Option<Vec<&str>> = list
+        .iter()
+        .map(|t| t.as_table()?.get("name")?.as_str())
+        .collect();
+    names.map(|n| n.join("+"))
+}
+
 /// One line per cell for the terminal: `cell 1 (world.mu = 0.8): 17 of 20 succeeded, 85 %
 /// (95 % CI 64-95 %)`. A swept file (`gains`, `robot`, `controller_robot`) is shown by its file
-/// name when the names of the parameter's files differ; any other value longer than 24
-/// characters by its position in the parameter's list (`value 2 of 3`).
+/// name when the names of the parameter's files differ, a list of named tables (such as
+/// `world.objects`) by its names (`tray+mug`); any other value longer than 24 characters by its
+/// position in the parameter's list (`value 2 of 3`).
 pub fn cell_line(def: &Definition, c: &CellRate) -> String {
     let file_name = |v: &toml::Value| {
         v.as_str()
@@ -362,6 +373,9 @@ pub fn cell_line(def: &Definition, c: &CellRate) -> String {
     let params: Vec<String> = cell_params(def, c.cell)
         .map(|(p, value, j)| {
             let mut text = value.map(toml_cell).unwrap_or_default();
+            if let Some(names) = value.and_then(table_names) {
+                text = names;
+            }
             if crate::config::SWEEP_FILE_KEYS.contains(&p.path.as_str()) {
                 let names: Vec<Option<String>> = p.values.iter().map(file_name).collect();
                 let unique = names
@@ -461,7 +475,7 @@ mod tests {
     }
 
     #[test]
-    fn swept_files_are_named_by_file_name_when_the_names_differ() {
+    fn swept_files_and_lists_of_named_tables_are_shown_by_name() {
         let rate = |cell| CellRate {
             cell,
             trials: 2,
@@ -486,5 +500,16 @@ mod tests {
         assert!(cell_line(&d, &rate(0)).starts_with("cell 0 (name = value 1 of 2)"));
         let d = one_parameter("name", &["a", "b"]);
         assert!(cell_line(&d, &rate(1)).starts_with("cell 1 (name = b)"));
+        // A list of named tables by its names; one without names by position.
+        let mut d = one_parameter("world.objects", &[]);
+        d.parameters[0].values = [
+            "[{ name = \"tray\", mass = 1.0 }, { name = \"sugar_box\", mass = 0.515 }]",
+            "[{ mass = 1.0, radius = 0.228, length = 0.022 }]",
+        ]
+        .iter()
+        .map(|t| toml::from_str::<toml::Table>(&format!("v = {t}")).expect("toml")["v"].clone())
+        .collect();
+        assert!(cell_line(&d, &rate(0)).starts_with("cell 0 (world.objects = tray+sugar_box)"));
+        assert!(cell_line(&d, &rate(1)).starts_with("cell 1 (world.objects = value 2 of 2)"));
     }
 }
