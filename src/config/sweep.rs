@@ -361,7 +361,7 @@ fn sweep_file_value(dir: &Path, path: &str, v: toml::Value) -> toml::Value {
 /// Flattens nested tables of `set` into dotted paths (arrays and scalars are values). A quoted
 /// key with an array index (`"world.objects[0].mu"`) is a `--set` path as written, since
 /// nested tables cannot index an array; any other key with special characters is one key.
-fn flatten(prefix: &str, t: &toml::Table, out: &mut Vec<(String, String)>) {
+fn flatten(prefix: &str, t: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
     for (k, v) in t {
         let needs_quotes = !k
             .chars()
@@ -379,7 +379,7 @@ fn flatten(prefix: &str, t: &toml::Table, out: &mut Vec<(String, String)>) {
         };
         match v {
             toml::Value::Table(inner) if !inner.is_empty() => flatten(&path, inner, out),
-            other => out.push((path, value_text(other))),
+            other => out.push((path, other.clone())),
         }
     }
 }
@@ -518,17 +518,17 @@ pub(crate) fn check(doc: &Document) -> (Option<SweepConfig>, Vec<ConfigError>) {
         parameters.push(SweepParameter { path, values });
     }
     // No [[parameters]]: one cell, i.e. `trials` seeded repetitions of the task (with `set`).
-    let mut set = Vec::new();
-    flatten("", &f.set, &mut set);
+    let mut flat = Vec::new();
+    flatten("", &f.set, &mut flat);
     // File references in `set` are relative to the sweep file, like `task` (a `--set` path is
     // relative to the current folder, so they are rewritten from the sweep file's folder).
-    for (k, v) in &mut set {
-        *v = value_text(&sweep_file_value(
-            &doc.dir,
-            k,
-            super::overrides::parse_value(v),
-        ));
-    }
+    let mut set: Vec<(String, String)> = flat
+        .into_iter()
+        .map(|(k, v)| {
+            let text = value_text(&sweep_file_value(&doc.dir, &k, v));
+            (k, text)
+        })
+        .collect();
     set.sort();
     for (k, _) in &set {
         if let Err(e) = super::overrides::check_path(k) {
@@ -736,8 +736,10 @@ mod tests {
     /// The sorted `--set` paths and values of a sweep file's `set = {...}` line.
     fn flattened(set_line: &str) -> Vec<(String, String)> {
         let t: toml::Table = toml::from_str(set_line).expect("toml");
-        let mut out = Vec::new();
-        flatten("", t["set"].as_table().expect("table"), &mut out);
+        let mut flat = Vec::new();
+        flatten("", t["set"].as_table().expect("table"), &mut flat);
+        let mut out: Vec<(String, String)> =
+            flat.into_iter().map(|(k, v)| (k, value_text(&v))).collect();
         out.sort();
         out
     }

@@ -977,20 +977,15 @@ fn check_plain_fields(t: &TaskConfig, c: &mut Checker) {
     check_objects(&t.world.objects, c);
     // The tray controller's object is one of the world's free bodies (its pose is the plant's
     // `<object>_qw ..` coordinates, simulated or received over LCM).
-    if let Some(tray) = t.controller.osc.as_ref().and_then(|o| o.tray.as_ref()) {
-        if t.controller
-            .osc
-            .as_ref()
-            .is_some_and(|o| o.reference == "tray")
-        {
-            c.known_name(
-                kp!["controller", "osc", "tray", "object"],
-                At::Value,
-                &tray.object,
-                t.world.objects.iter().map(|o| o.name.as_str()),
-                ("object", "a [[world.objects]] name"),
-            );
-        }
+    let tray = t.controller.osc.as_ref().filter(|o| o.reference == "tray");
+    if let Some(tray) = tray.and_then(|o| o.tray.as_ref()) {
+        c.known_name(
+            kp!["controller", "osc", "tray", "object"],
+            At::Value,
+            &tray.object,
+            t.world.objects.iter().map(|o| o.name.as_str()),
+            ("object", "a [[world.objects]] name"),
+        );
     }
     let pp = kp!["perturbations"];
     for (i, x) in t.perturbations.iter().enumerate() {

@@ -349,6 +349,31 @@ pub fn summary_json(def: &Definition, rates: &[CellRate], errors: usize) -> serd
     out
 }
 
+/// Value `j` of a swept file parameter (`gains`, `robot`, `controller_robot`) by its file name,
+/// if every value is a path and their file names differ.
+fn file_name_label(p: &SweepParameter, j: usize) -> Option<String> {
+    if !crate::config::SWEEP_FILE_KEYS.contains(&p.path.as_str()) {
+        return None;
+    }
+    let names: Vec<String> = p
+        .values
+        .iter()
+        .map(|v| {
+            Some(
+                std::path::Path::new(v.as_str()?)
+                    .file_name()?
+                    .to_string_lossy()
+                    .into_owned(),
+            )
+        })
+        .collect::<Option<_>>()?;
+    let distinct: std::collections::BTreeSet<&String> = names.iter().collect();
+    if distinct.len() < names.len() {
+        return None;
+    }
+    names.into_iter().nth(j)
+}
+
 /// The `name`s of a non-empty list of tables that all have one, joined by `+`.
 fn table_names(v: &toml::Value) -> Option<String> {
     let list = v.as_array().filter(|a| !a.is_empty())?;
@@ -365,27 +390,11 @@ fn table_names(v: &toml::Value) -> Option<String> {
 /// `world.objects`) by its names (`tray+mug`); any other value longer than 24 characters by its
 /// position in the parameter's list (`value 2 of 3`).
 pub fn cell_line(def: &Definition, c: &CellRate) -> String {
-    let file_name = |v: &toml::Value| {
-        v.as_str()
-            .and_then(|s| std::path::Path::new(s).file_name())
-            .map(|n| n.to_string_lossy().into_owned())
-    };
     let params: Vec<String> = cell_params(def, c.cell)
         .map(|(p, value, j)| {
-            let mut text = value.map(toml_cell).unwrap_or_default();
-            if let Some(names) = value.and_then(table_names) {
-                text = names;
-            }
-            if crate::config::SWEEP_FILE_KEYS.contains(&p.path.as_str()) {
-                let names: Vec<Option<String>> = p.values.iter().map(file_name).collect();
-                let unique = names
-                    .iter()
-                    .enumerate()
-                    .all(|(a, n)| n.is_some() && names.iter().skip(a + 1).all(|m| m != n));
-                if let (true, Some(Some(name))) = (unique, names.get(j)) {
-                    text.clone_from(name);
-                }
-            }
+            let text = file_name_label(p, j)
+                .or_else(|| value.and_then(table_names))
+                .unwrap_or_else(|| value.map(toml_cell).unwrap_or_default());
             if text.chars().count() > 24 {
                 format!("{} = value {} of {}", p.path, j + 1, p.values.len())
             } else {
