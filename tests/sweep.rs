@@ -469,6 +469,136 @@ fn a_sweep_whose_files_cannot_be_written_exits_1_and_resumes() {
     assert_eq!(csv.lines().count(), 3, "{csv}");
 }
 
+/// A file that cannot be written (a full disk, say) stops the sweep from starting runs, rather
+/// than computing every run and losing it: with the run records blocked (`runs/` a link to a
+/// folder of /proc, where no file can be made, even by root), one run of four is run, the
+/// other three are reported as not started, and once that is mended the same command runs
+/// all four (the first had no record).
+#[test]
+fn a_sweep_stops_starting_runs_once_a_record_cannot_be_written() {
+    let unwritable = Path::new("/proc/self/fdinfo");
+    if !unwritable.is_dir() {
+        println!("skipped: no {} to link runs/ to", unwritable.display());
+        return;
+    }
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = write_sweep(
+        tmp.path(),
+        &mu_sweep("stop", "values = [0.6, 0.7, 0.8, 0.9]"),
+    );
+    let out = tmp.path().join("out");
+    std::fs::create_dir_all(&out).expect("mkdir");
+    let blocker = out.join("runs");
+    std::os::unix::fs::symlink(unwritable, &blocker).expect("symlink");
+    let args = ["sweep", s(&file), "--out", s(&out), "--jobs", "1"];
+    let o = run(&args);
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("1 of the sweep's files could not be written")
+            && stderr.contains("the sweep stopped there, with 3 runs not started"),
+        "{stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("(1 run now, 0 skipped as done)"),
+        "{stdout}"
+    );
+    std::fs::remove_file(&blocker).expect("rm the link");
+    let stdout = ok(&run(&args));
+    assert!(
+        stdout.contains("(4 run now, 0 skipped as done)"),
+        "{stdout}"
+    );
+}
+
+/// `--keep-free`: no run starts while the output's disk has less than that free (here more
+/// than any disk has); the sweep says so and exits 1, and the same command with the check off
+/// runs them all. A size that is not one is refused before anything runs.
+#[test]
+fn a_sweep_starts_no_run_on_a_disk_with_less_than_keep_free() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let file = write_sweep(tmp.path(), &mu_sweep("full", "values = [0.6, 0.8]"));
+    let out = tmp.path().join("out");
+    let args = |keep: &str| {
+        vec![
+            "sweep".to_string(),
+            s(&file).to_string(),
+            "--out".into(),
+            s(&out).to_string(),
+            format!("--keep-free={keep}"),
+        ]
+    };
+    let runs = |keep| {
+        let a = args(keep);
+        run(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = runs("1e6");
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("free on its disk, less than the 1000000.0 GB that --keep-free leaves")
+            && stderr.contains("with 2 runs not started"),
+        "{stderr}"
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("0/2 runs done"));
+    let o = runs("-1");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--keep-free -1"));
+    let stdout = ok(&runs("0"));
+    assert!(
+        stdout.contains("(2 run now, 0 skipped as done)"),
+        "{stdout}"
+    );
+}
+
+/// The same for logs (`log = "all"`): a run folder that cannot be written stops the sweep,
+/// and a run whose record was written but whose log was not is run again on the next call,
+/// so every run ends with its log; the closing line says how much was written.
+#[test]
+fn a_sweep_stops_once_a_log_cannot_be_written_and_logs_that_run_on_resume() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let text = mu_sweep("stop_log", "values = [0.6, 0.7, 0.8]")
+        .replace("trials = 1\n", "trials = 1\nlog = \"all\"\n");
+    assert!(text.contains("log = \"all\""), "{text}");
+    let file = write_sweep(tmp.path(), &text);
+    let out = tmp.path().join("out");
+    std::fs::create_dir_all(&out).expect("mkdir");
+    let blocker = out.join("logs");
+    std::fs::write(&blocker, "not a folder").expect("write");
+    let args = ["sweep", s(&file), "--out", s(&out), "--jobs", "1"];
+    let o = run(&args);
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&blocker.display().to_string())
+            && stderr.contains("with 2 runs not started"),
+        "{stderr}"
+    );
+    assert!(
+        out.join("runs/0000-00.json").exists(),
+        "the run's record is kept"
+    );
+    std::fs::remove_file(&blocker).expect("rm");
+    let stdout = ok(&run(&args));
+    assert!(
+        stdout.contains("(3 run now, 0 skipped as done)") && stdout.contains("of logs written"),
+        "{stdout}"
+    );
+    for cell in 0..3 {
+        let d = out.join(format!("logs/{cell:04}-00"));
+        assert!(
+            d.join("run.mcap").exists() && d.join("summary.json").exists(),
+            "{d:?}"
+        );
+    }
+    let stdout = ok(&run(&args));
+    assert!(
+        stdout.contains("(0 run now, 3 skipped as done)"),
+        "{stdout}"
+    );
+}
+
 /// `sweeps/tray_retrieve_pushes.toml` (Diss. 5.7.5) makes its push in `set` and varies its
 /// start and force with indexed parameter paths into that list: every cell's task must have
 /// exactly the one push, on the tray, with that cell's values (a parameter applied before

@@ -1,7 +1,7 @@
 //! `ctl sweep SWEEP.toml` and `ctl sweep merge DIR...`: parameter studies (see `crate::sweep`).
 
 use crate::config;
-use crate::sweep::runner::{self, Options, Outcome};
+use crate::sweep::runner::{self, human_bytes, Options, Outcome};
 use crate::sweep::{Plan, Shard};
 use crate::task::run::INTERRUPT;
 use std::io::IsTerminal;
@@ -26,6 +26,11 @@ pub struct SweepArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     jobs: Option<usize>,
+    /// Start no run while the output folder's disk has less than this free, in GB (0: no
+    /// check); the sweep stops and the same command resumes it. A run's log takes about 2 MB
+    /// per simulated second (the tray tasks: 40-50 MB a run).
+    #[arg(long, value_name = "GB", default_value_t = 1.0)]
+    keep_free: f64,
 }
 
 #[derive(Debug, clap::Subcommand)]
@@ -61,6 +66,13 @@ pub fn run(args: SweepArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if !(args.keep_free >= 0.0 && args.keep_free.is_finite()) {
+        eprintln!(
+            "error: --keep-free {}: a size in GB, 0 or more",
+            args.keep_free
+        );
+        return ExitCode::from(2);
+    }
     if args.jobs == Some(0) {
         eprintln!("error: --jobs 0: at least 1 thread");
         return ExitCode::from(2);
@@ -82,6 +94,7 @@ pub fn run(args: SweepArgs) -> ExitCode {
         shard,
         jobs: args.jobs,
         progress: std::io::stderr().is_terminal(),
+        keep_free: (args.keep_free * 1e9) as u64,
     };
     match runner::run(&plan, &opts) {
         Ok(o) => report(&plan.definition.name, &out, &o, Some(shard)),
@@ -155,10 +168,10 @@ fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode
         } else {
             String::new()
         },
-        if o.logged > 0 {
-            format!(", {} failed runs logged", o.logged)
-        } else {
-            String::new()
+        match (o.logged, o.log_bytes) {
+            (0, 0) => String::new(),
+            (0, b) => format!(", {} of logs written", human_bytes(b)),
+            (n, b) => format!(", {n} failed runs logged ({})", human_bytes(b)),
         },
         o.wall_time
     );
@@ -182,11 +195,25 @@ fn report(name: &str, out: &Path, o: &Outcome, shard: Option<Shard>) -> ExitCode
         eprintln!("interrupted: rerun the same command to resume");
         return ExitCode::from(1);
     }
+    let stopped = match (o.not_started, o.not_logged) {
+        (0, 0) => String::new(),
+        (n, 0) => format!("; the sweep stopped there, with {n} runs not started"),
+        (0, n) => format!("; the sweep stopped there, with {n} failed runs not logged"),
+        (n, l) => format!(
+            "; the sweep stopped there, with {n} runs not started and {l} failed runs not logged"
+        ),
+    };
+    if let Some(why) = &o.disk_full {
+        eprintln!(
+            "error: {why}{stopped}; once there is room, the same command runs what is missing"
+        );
+        return ExitCode::from(1);
+    }
     if !o.warnings.is_empty() {
         // A run whose record was not written runs again on the next call.
         eprintln!(
-            "error: {} of the sweep's files could not be written (above); once that is mended, \
-             the same command runs what is missing",
+            "error: {} of the sweep's files could not be written (above){stopped}; once that is \
+             mended, the same command runs what is missing",
             o.warnings.len()
         );
         return ExitCode::from(1);

@@ -8,15 +8,21 @@
 //! file exists is skipped, so an interrupted sweep resumes where it stopped; the stored
 //! `plan.json` must define the same runs. With `log = "failures"` each failed run is run again
 //! with its MCAP log (runs are deterministic given task, overrides and seed).
+//!
+//! A file that cannot be written (a run record, a run folder, a log) stops the sweep from
+//! starting runs, and so does a disk with less than `keep_free` bytes free before a run:
+//! otherwise a full disk makes every remaining run compute and lose its result. With
+//! `log = "all"` a run is done only once its folder is, so a run whose log was lost is run
+//! again on the next call.
 
 use super::results::{self, RunRecord};
 use super::{Definition, Plan, RunSpec, Shard};
 use crate::config::{self, SweepLog};
-use crate::task::folder::run_in_folder;
+use crate::task::folder::{run_in_folder, FolderError};
 use crate::task::run::{self, Ending, RunOptions};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Options of [`run`].
@@ -30,6 +36,8 @@ pub struct Options {
     pub jobs: Option<usize>,
     /// Show a progress bar on stderr.
     pub progress: bool,
+    /// Start no run while the output's disk has fewer free bytes than this (0: no check).
+    pub keep_free: u64,
 }
 
 /// What a sweep invocation did.
@@ -51,6 +59,14 @@ pub struct Outcome {
     pub logged: usize,
     /// Stopped by Ctrl-C before every run was done.
     pub interrupted: bool,
+    /// Runs not started because a file could not be written (see `warnings`).
+    pub not_started: usize,
+    /// Failed runs not logged because a file could not be written (see `warnings`).
+    pub not_logged: usize,
+    /// Bytes of MCAP logs written by this call.
+    pub log_bytes: u64,
+    /// Why runs were not started for want of disk space (`--keep-free`), if they were not.
+    pub disk_full: Option<String>,
     /// Wall time of this invocation (s).
     pub wall_time: f64,
     /// Metrics that no run's summary has.
@@ -99,7 +115,8 @@ pub fn read_definition(dir: &Path) -> Result<Option<Definition>, SweepError> {
 
 /// Writes `sweep.toml` and `plan.json` into `dir`.
 pub fn write_definition(dir: &Path, def: &Definition, text: &str) -> Result<(), SweepError> {
-    std::fs::create_dir_all(dir.join("runs")).map_err(io(dir))?;
+    let runs = dir.join("runs");
+    std::fs::create_dir_all(&runs).map_err(io(&runs))?;
     let p = dir.join("sweep.toml");
     results::write_atomic(&p, text.as_bytes()).map_err(io(&p))?;
     let json = serde_json::to_string_pretty(def).unwrap_or_default() + "\n";
@@ -173,16 +190,23 @@ fn run_inner(
             )
             .map(|(s, _)| s)
             .map_err(|e| e.to_string()),
-            Some(d) => match std::fs::create_dir_all(d) {
-                Ok(()) => run_in_folder(&task, d, &mut (), None)
-                    .inspect(|s| {
-                        if let Some(e) = &s.log_error {
-                            log_error = Some(format!("{}: {e}", d.join("run.mcap").display()));
-                        }
-                    })
-                    .map_err(|e| e.to_string()),
+            Some(d) => match std::fs::create_dir_all(d)
+                .map_err(|e| FolderError::Io(d.to_path_buf(), e))
+                .and_then(|()| run_in_folder(&task, d, &mut (), None))
+            {
+                Ok(s) => {
+                    if let Some(e) = &s.log_error {
+                        log_error = Some(format!("{}: {e}", d.join("run.mcap").display()));
+                        // Not a finished run folder: the next call logs this run again.
+                        let _ = std::fs::remove_file(d.join("summary.json"));
+                    }
+                    Ok(s)
+                }
+                Err(FolderError::Task(e)) => Err(e.to_string()),
+                // The folder could not be written (a full disk, say): the run's result is
+                // still recorded, from a run without a log.
                 Err(e) => {
-                    log_error = Some(format!("{}: {e}", d.display()));
+                    log_error = Some(e.to_string());
                     run::simulate(&task, &RunOptions::default(), &mut ())
                         .map(|(s, _)| s)
                         .map_err(|e| e.to_string())
@@ -224,6 +248,43 @@ fn bar(n: usize, show: bool, what: &str) -> Option<indicatif::ProgressBar> {
     })
 }
 
+/// The run folder of `spec` under `dir/logs`.
+fn logged_folder(dir: &Path, def: &Definition, spec: &RunSpec) -> PathBuf {
+    dir.join("logs").join(def.run_name(spec))
+}
+
+/// Why no run may start now: `dir`'s disk has fewer than `keep_free` bytes free (None if it
+/// has them, `keep_free` is 0 or the free space cannot be read).
+fn disk_too_full(dir: &Path, keep_free: u64) -> Option<String> {
+    let free = fs4::available_space(dir).ok()?;
+    (free < keep_free).then(|| {
+        format!(
+            "{}: {} free on its disk, less than the {} that --keep-free leaves",
+            dir.display(),
+            human_bytes(free),
+            human_bytes(keep_free)
+        )
+    })
+}
+
+/// `b` bytes for a person: "820 kB", "39.0 MB", "2.3 GB".
+pub fn human_bytes(b: u64) -> String {
+    let b = b as f64;
+    if b < 1e6 {
+        format!("{:.0} kB", b / 1e3)
+    } else if b < 1e9 {
+        format!("{:.1} MB", b / 1e6)
+    } else {
+        format!("{:.1} GB", b / 1e9)
+    }
+}
+
+/// Bytes of the MCAP log in the run folder `d` (0 without one).
+fn log_size(d: Option<&Path>) -> u64 {
+    d.and_then(|d| std::fs::metadata(d.join("run.mcap")).ok())
+        .map_or(0, |m| m.len())
+}
+
 /// Runs the pending runs of `plan`'s shard into `opts.out`, then writes the tables and plots.
 pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
     let start = Instant::now();
@@ -250,9 +311,14 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
         .filter(|&i| opts.shard.contains(i))
         .map(|i| def.run(i))
         .collect();
+    let log_all = def.tables.log == SweepLog::All;
+    // With `log = "all"` a run is done once its log is too.
     let pending: Vec<RunSpec> = shard
         .iter()
-        .filter(|r| !results::record_path(dir, def, r).exists())
+        .filter(|r| {
+            !results::record_path(dir, def, r).exists()
+                || log_all && !logged_folder(dir, def, r).join("summary.json").exists()
+        })
         .copied()
         .collect();
     let mut out = Outcome {
@@ -260,24 +326,47 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
         skipped: shard.len() - pending.len(),
         ..Default::default()
     };
-    let log_all = def.tables.log == SweepLog::All;
     let progress = bar(pending.len(), opts.progress, "runs");
     let ran = AtomicUsize::new(0);
+    let log_bytes = AtomicU64::new(0);
+    // The first file that cannot be written stops the sweep from starting runs: on a full
+    // disk every later run would be computed and lost (and its log fill what is left).
     let write_errors: std::sync::Mutex<Vec<String>> = Default::default();
+    let stop = AtomicBool::new(false);
+    let stopping = || run::INTERRUPT.load(Ordering::Relaxed) || stop.load(Ordering::Relaxed);
+    let failed_write = |errs: Vec<String>| {
+        if !errs.is_empty() {
+            stop.store(true, Ordering::Relaxed);
+            let mut all = write_errors.lock().unwrap_or_else(|e| e.into_inner());
+            all.extend(errs);
+        }
+    };
+    // Stops the sweep if the disk is too full to start a run.
+    let full: std::sync::Mutex<Option<String>> = Default::default();
+    let low_space = || match disk_too_full(dir, opts.keep_free) {
+        Some(why) => {
+            stop.store(true, Ordering::Relaxed);
+            full.lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .get_or_insert(why);
+            true
+        }
+        None => false,
+    };
     pool.install(|| {
         pending.par_iter().for_each(|spec| {
-            if run::INTERRUPT.load(Ordering::Relaxed) {
+            if stopping() || low_space() {
                 return;
             }
-            let name = def.run_name(spec);
-            let log_dir = log_all.then(|| dir.join("logs").join(&name));
+            let log_dir = log_all.then(|| logged_folder(dir, def, spec));
             if let Some((rec, log_error)) = run_one(plan, spec, log_dir.as_deref()) {
                 let path = results::record_path(dir, def, spec);
-                let mut errs = write_errors.lock().unwrap_or_else(|e| e.into_inner());
+                let mut errs: Vec<String> = log_error.into_iter().collect();
                 if let Err(e) = results::write_record(&path, &rec) {
                     errs.push(format!("{}: {e}", path.display()));
                 }
-                errs.extend(log_error);
+                failed_write(errs);
+                log_bytes.fetch_add(log_size(log_dir.as_deref()), Ordering::Relaxed);
                 ran.fetch_add(1, Ordering::Relaxed);
             }
             if let Some(b) = &progress {
@@ -288,15 +377,18 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
     if let Some(b) = &progress {
         b.finish_and_clear();
     }
-    out.ran = ran.into_inner();
+    out.ran = ran.load(Ordering::Relaxed);
     out.interrupted = run::INTERRUPT.load(Ordering::Relaxed) && out.ran < pending.len();
+    if stop.load(Ordering::Relaxed) {
+        out.not_started = pending.len() - out.ran;
+    }
 
     // Failed runs of this shard get their log (unless they have it already).
-    if def.tables.log == SweepLog::Failures && !out.interrupted {
+    if def.tables.log == SweepLog::Failures && !out.interrupted && !stop.load(Ordering::Relaxed) {
         let to_log: Vec<RunSpec> = shard
             .iter()
             .filter(|r| {
-                let done = dir.join("logs").join(def.run_name(r)).join("summary.json");
+                let done = logged_folder(dir, def, r).join("summary.json");
                 !done.exists()
                     && results::read_record(&results::record_path(dir, def, r))
                         .is_some_and(|rec| rec.summary.is_some() && !results::success(def, &rec))
@@ -307,14 +399,16 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
         let logged = AtomicUsize::new(0);
         pool.install(|| {
             to_log.par_iter().for_each(|spec| {
-                if run::INTERRUPT.load(Ordering::Relaxed) {
+                if stopping() || low_space() {
                     return;
                 }
-                let d = dir.join("logs").join(def.run_name(spec));
+                let d = logged_folder(dir, def, spec);
                 if let Some((_, log_error)) = run_one(plan, spec, Some(&d)) {
-                    logged.fetch_add(1, Ordering::Relaxed);
-                    let mut errs = write_errors.lock().unwrap_or_else(|e| e.into_inner());
-                    errs.extend(log_error);
+                    if log_error.is_none() {
+                        logged.fetch_add(1, Ordering::Relaxed);
+                    }
+                    failed_write(log_error.into_iter().collect());
+                    log_bytes.fetch_add(log_size(Some(&d)), Ordering::Relaxed);
                 }
                 if let Some(b) = &progress {
                     b.inc(1);
@@ -325,7 +419,12 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
             b.finish_and_clear();
         }
         out.logged = logged.into_inner();
+        if stop.load(Ordering::Relaxed) {
+            out.not_logged = to_log.len() - out.logged;
+        }
     }
+    out.log_bytes = log_bytes.into_inner();
+    out.disk_full = full.into_inner().unwrap_or_default();
     // The files either pass could not write (tabulate adds the tables' own).
     out.warnings = write_errors.into_inner().unwrap_or_default();
     let recs = results::read_all(dir, def);
