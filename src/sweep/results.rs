@@ -387,15 +387,16 @@ fn table_names(v: &toml::Value) -> Option<String> {
 /// One line per cell for the terminal: `cell 1 (world.mu = 0.8): 17 of 20 succeeded, 85 %
 /// (95 % CI 64-95 %)`. A swept file (`gains`, `robot`, `controller_robot`) is shown by its file
 /// name when the names of the parameter's files differ, a list of named tables (such as
-/// `world.objects`) by its names (`tray+mug`); any other value longer than 24 characters by its
-/// position in the parameter's list (`value 2 of 3`).
+/// `world.objects`) by its names (`tray+mug`), both whole; any other value longer than 24
+/// characters by its position in the parameter's list (`value 2 of 3`).
 pub fn cell_line(def: &Definition, c: &CellRate) -> String {
     let params: Vec<String> = cell_params(def, c.cell)
         .map(|(p, value, j)| {
-            let text = file_name_label(p, j)
-                .or_else(|| value.and_then(table_names))
-                .unwrap_or_else(|| value.map(toml_cell).unwrap_or_default());
-            if text.chars().count() > 24 {
+            // Names are shown whole; a long raw value by its position.
+            let name = file_name_label(p, j).or_else(|| value.and_then(table_names));
+            let long = || value.map(toml_cell).unwrap_or_default();
+            let (named, text) = (name.is_some(), name.unwrap_or_else(long));
+            if !named && text.chars().count() > 24 {
                 format!("{} = value {} of {}", p.path, j + 1, p.values.len())
             } else {
                 format!("{} = {text}", p.path)
@@ -498,6 +499,13 @@ mod tests {
         assert!(
             cell_line(&d, &rate(1)).starts_with("cell 1 (gains = tray_wall_c3_sim.toml): 1 of 2")
         );
+        // A file name longer than a raw value may be is still shown whole.
+        let d = one_parameter(
+            "gains",
+            &["a.toml", "../gains/tray_wall_c3_dairlib_yaml.toml"],
+        );
+        assert!(cell_line(&d, &rate(1))
+            .starts_with("cell 1 (gains = tray_wall_c3_dairlib_yaml.toml): 1 of 2"));
         // The same file name in two folders: by position, as any long value.
         let d = one_parameter(
             "gains",
