@@ -90,6 +90,19 @@ fn ok(o: &Output) -> String {
     stdout
 }
 
+/// The stderr of a call that must exit with 1.
+fn exit_1_stderr(o: &Output) -> String {
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    stderr
+}
+
+/// The summary line says `ran` runs were run now and `skipped` skipped as done.
+fn assert_ran(stdout: &str, ran: usize, skipped: usize) {
+    let want = format!("({ran} run now, {skipped} skipped as done)");
+    assert!(stdout.contains(&want), "want {want}:\n{stdout}");
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
@@ -285,10 +298,7 @@ fn sweep_runs_every_cell_and_trial_and_resumes() {
         .and_then(|m| m.modified())
         .expect("mtime");
     let stdout = ok(&run(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"]));
-    assert!(
-        stdout.contains("(0 run now, 8 skipped as done)"),
-        "{stdout}"
-    );
+    assert_ran(&stdout, 0, 8);
     assert_eq!(
         std::fs::metadata(&run_file)
             .and_then(|m| m.modified())
@@ -447,8 +457,7 @@ fn a_sweep_whose_files_cannot_be_written_exits_1_and_resumes() {
     let blocker = out.join("results.csv");
     std::fs::create_dir_all(blocker.join("x")).expect("mkdir");
     let o = run(&["sweep", s(&file), "--out", s(&out)]);
-    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    let stderr = exit_1_stderr(&o);
     assert!(
         stderr.contains(&blocker.display().to_string())
             && stderr.contains("1 of the sweep's files could not be written"),
@@ -460,10 +469,7 @@ fn a_sweep_whose_files_cannot_be_written_exits_1_and_resumes() {
     assert!(!stdout.contains("results.csv"), "{stdout}");
     std::fs::remove_dir_all(&blocker).expect("rm");
     let stdout = ok(&run(&["sweep", s(&file), "--out", s(&out)]));
-    assert!(
-        stdout.contains("(0 run now, 2 skipped as done)"),
-        "{stdout}"
-    );
+    assert_ran(&stdout, 0, 2);
     assert!(stdout.trim_end().ends_with("results.csv"), "{stdout}");
     let csv = std::fs::read_to_string(&blocker).expect("results.csv");
     assert_eq!(csv.lines().count(), 3, "{csv}");
@@ -492,24 +498,17 @@ fn a_sweep_stops_starting_runs_once_a_record_cannot_be_written() {
     std::os::unix::fs::symlink(unwritable, &blocker).expect("symlink");
     let args = ["sweep", s(&file), "--out", s(&out), "--jobs", "1"];
     let o = run(&args);
-    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    let stderr = exit_1_stderr(&o);
     assert!(
         stderr.contains("1 of the sweep's files could not be written")
             && stderr.contains("the sweep stopped there, with 3 runs not started"),
         "{stderr}"
     );
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        stdout.contains("(1 run now, 0 skipped as done)"),
-        "{stdout}"
-    );
+    assert_ran(&stdout, 1, 0);
     std::fs::remove_file(&blocker).expect("rm the link");
     let stdout = ok(&run(&args));
-    assert!(
-        stdout.contains("(4 run now, 0 skipped as done)"),
-        "{stdout}"
-    );
+    assert_ran(&stdout, 4, 0);
 }
 
 /// `--keep-free`: no run starts while the output's disk has less than that free (here more
@@ -520,22 +519,12 @@ fn a_sweep_starts_no_run_on_a_disk_with_less_than_keep_free() {
     let tmp = tempfile::tempdir().expect("tempdir");
     let file = write_sweep(tmp.path(), &mu_sweep("full", "values = [0.6, 0.8]"));
     let out = tmp.path().join("out");
-    let args = |keep: &str| {
-        vec![
-            "sweep".to_string(),
-            s(&file).to_string(),
-            "--out".into(),
-            s(&out).to_string(),
-            format!("--keep-free={keep}"),
-        ]
-    };
-    let runs = |keep| {
-        let a = args(keep);
-        run(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    let runs = |keep: &str| {
+        let keep = format!("--keep-free={keep}");
+        run(&["sweep", s(&file), "--out", s(&out), &keep])
     };
     let o = runs("1e6");
-    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    let stderr = exit_1_stderr(&o);
     assert!(
         stderr.contains("free on its disk, less than the 1000000.0 GB that --keep-free leaves")
             && stderr.contains("with 2 runs not started"),
@@ -546,10 +535,7 @@ fn a_sweep_starts_no_run_on_a_disk_with_less_than_keep_free() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--keep-free -1"));
     let stdout = ok(&runs("0"));
-    assert!(
-        stdout.contains("(2 run now, 0 skipped as done)"),
-        "{stdout}"
-    );
+    assert_ran(&stdout, 2, 0);
 }
 
 /// The same for logs (`log = "all"`): a run folder that cannot be written stops the sweep,
@@ -568,8 +554,7 @@ fn a_sweep_stops_once_a_log_cannot_be_written_and_logs_that_run_on_resume() {
     std::fs::write(&blocker, "not a folder").expect("write");
     let args = ["sweep", s(&file), "--out", s(&out), "--jobs", "1"];
     let o = run(&args);
-    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    let stderr = exit_1_stderr(&o);
     assert!(
         stderr.contains(&blocker.display().to_string())
             && stderr.contains("with 2 runs not started"),
@@ -593,10 +578,7 @@ fn a_sweep_stops_once_a_log_cannot_be_written_and_logs_that_run_on_resume() {
         );
     }
     let stdout = ok(&run(&args));
-    assert!(
-        stdout.contains("(0 run now, 3 skipped as done)"),
-        "{stdout}"
-    );
+    assert_ran(&stdout, 0, 3);
 }
 
 /// `sweeps/tray_retrieve_pushes.toml` (Diss. 5.7.5) makes its push in `set` and varies its
