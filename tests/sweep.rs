@@ -540,7 +540,8 @@ fn a_sweep_starts_no_run_on_a_disk_with_less_than_keep_free() {
 
 /// The same for logs (`log = "all"`): a run folder that cannot be written stops the sweep,
 /// and a run whose record was written but whose log was not is run again on the next call,
-/// so every run ends with its log; the closing line says how much was written.
+/// so every run ends with its log (but a run that could not be assembled is not run again
+/// for want of one); the closing line says how much was written.
 #[test]
 fn a_sweep_stops_once_a_log_cannot_be_written_and_logs_that_run_on_resume() {
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -577,6 +578,16 @@ fn a_sweep_stops_once_a_log_cannot_be_written_and_logs_that_run_on_resume() {
             "{d:?}"
         );
     }
+    let stdout = ok(&run(&args));
+    assert_ran(&stdout, 0, 3);
+    // A run that could not be assembled has a record without a summary and no log folder.
+    let record = out.join("runs/0000-00.json");
+    let mut rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&record).expect("record")).expect("json");
+    rec["summary"] = serde_json::Value::Null;
+    rec["error"] = "the task could not be assembled".into();
+    std::fs::write(&record, rec.to_string()).expect("write");
+    std::fs::remove_dir_all(out.join("logs/0000-00")).expect("rm");
     let stdout = ok(&run(&args));
     assert_ran(&stdout, 0, 3);
 }

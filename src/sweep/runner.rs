@@ -312,13 +312,16 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
         .map(|i| def.run(i))
         .collect();
     let log_all = def.tables.log == SweepLog::All;
-    // With `log = "all"` a run is done once its log is too.
+    // With `log = "all"` a run that ran is done once its log is too (a run that could not be
+    // assembled has no log to wait for).
+    let log_missing = |r: &RunSpec| {
+        !logged_folder(dir, def, r).join("summary.json").exists()
+            && results::read_record(&results::record_path(dir, def, r))
+                .is_some_and(|rec| rec.summary.is_some())
+    };
     let pending: Vec<RunSpec> = shard
         .iter()
-        .filter(|r| {
-            !results::record_path(dir, def, r).exists()
-                || log_all && !logged_folder(dir, def, r).join("summary.json").exists()
-        })
+        .filter(|r| !results::record_path(dir, def, r).exists() || log_all && log_missing(r))
         .copied()
         .collect();
     let mut out = Outcome {
