@@ -688,16 +688,11 @@ fn a_sweep_file_outside_sweeps_is_recognised_by_its_task_key() {
              success = \"success.ok\"\n\n[[parameters]]\npath = \"{path}\"\nvalues = [0.0, 0.05]\n",
         )
     };
-    std::fs::write(
-        dir.path().join("good.toml"),
-        body("controller.osc.impact_window"),
-    )
-    .expect("write");
-    std::fs::write(
-        dir.path().join("bad.toml"),
-        body("controller.osc.impact_windw"),
-    )
-    .expect("write");
+    let write = |name: &str, path: &str| {
+        std::fs::write(dir.path().join(name), body(path)).expect("write");
+    };
+    write("good.toml", "controller.osc.impact_window");
+    write("bad.toml", "controller.osc.impact_windw");
 
     let run = ctl(&["validate", "good.toml"], dir.path());
     assert_eq!(run.code, Some(0), "{}", run.stderr);
@@ -714,11 +709,7 @@ fn a_sweep_file_outside_sweeps_is_recognised_by_its_task_key() {
 
     // In a tasks/ folder the folder decides: the same text is a task with unknown keys.
     std::fs::create_dir(dir.path().join("tasks")).expect("mkdir");
-    std::fs::write(
-        dir.path().join("tasks/good.toml"),
-        body("controller.osc.impact_window"),
-    )
-    .expect("write");
+    write("tasks/good.toml", "controller.osc.impact_window");
     let run = ctl(&["validate", "tasks/good.toml"], dir.path());
     assert_eq!(run.code, Some(1), "{}", run.stderr);
     assert!(

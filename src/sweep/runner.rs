@@ -177,19 +177,20 @@ fn run_inner(
     let overrides = def.overrides(spec);
     let params = params(def, spec);
     let mut log_error = None;
+    // A run without a run folder: the summary only.
+    let without_log = |task| {
+        let opts = RunOptions {
+            dry: true,
+            ..Default::default()
+        };
+        run::simulate(task, &opts, &mut ())
+            .map(|(s, _)| s)
+            .map_err(|e| e.to_string())
+    };
     let result = match config::load_task(&plan.config.task, &overrides) {
         Err(e) => Err(e.to_string()),
         Ok(task) => match log_dir {
-            None => run::simulate(
-                &task,
-                &RunOptions {
-                    dry: true,
-                    ..Default::default()
-                },
-                &mut (),
-            )
-            .map(|(s, _)| s)
-            .map_err(|e| e.to_string()),
+            None => without_log(&task),
             Some(d) => match std::fs::create_dir_all(d)
                 .map_err(|e| FolderError::Io(d.to_path_buf(), e))
                 .and_then(|()| run_in_folder(&task, d, &mut (), None))
@@ -207,9 +208,7 @@ fn run_inner(
                 // still recorded, from a run without a log.
                 Err(e) => {
                     log_error = Some(e.to_string());
-                    run::simulate(&task, &RunOptions::default(), &mut ())
-                        .map(|(s, _)| s)
-                        .map_err(|e| e.to_string())
+                    without_log(&task)
                 }
             },
         },
@@ -251,6 +250,19 @@ fn bar(n: usize, show: bool, what: &str) -> Option<indicatif::ProgressBar> {
 /// The run folder of `spec` under `dir/logs`.
 fn logged_folder(dir: &Path, def: &Definition, spec: &RunSpec) -> PathBuf {
     dir.join("logs").join(def.run_name(spec))
+}
+
+/// Whether `spec` ran (its record has a summary), its record passes `want`, and its run folder
+/// is not finished (no `summary.json`).
+fn lacks_log(
+    dir: &Path,
+    def: &Definition,
+    spec: &RunSpec,
+    want: impl Fn(&RunRecord) -> bool,
+) -> bool {
+    !logged_folder(dir, def, spec).join("summary.json").exists()
+        && results::read_record(&results::record_path(dir, def, spec))
+            .is_some_and(|rec| rec.summary.is_some() && want(&rec))
 }
 
 /// Why no run may start now: `dir`'s disk has fewer than `keep_free` bytes free (None if it
@@ -314,14 +326,12 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
     let log_all = def.tables.log == SweepLog::All;
     // With `log = "all"` a run that ran is done once its log is too (a run that could not be
     // assembled has no log to wait for).
-    let log_missing = |r: &RunSpec| {
-        !logged_folder(dir, def, r).join("summary.json").exists()
-            && results::read_record(&results::record_path(dir, def, r))
-                .is_some_and(|rec| rec.summary.is_some())
-    };
     let pending: Vec<RunSpec> = shard
         .iter()
-        .filter(|r| !results::record_path(dir, def, r).exists() || log_all && log_missing(r))
+        .filter(|r| {
+            !results::record_path(dir, def, r).exists()
+                || log_all && lacks_log(dir, def, r, |_| true)
+        })
         .copied()
         .collect();
     let mut out = Outcome {
@@ -390,12 +400,7 @@ pub fn run(plan: &Plan, opts: &Options) -> Result<Outcome, SweepError> {
     if def.tables.log == SweepLog::Failures && !out.interrupted && !stop.load(Ordering::Relaxed) {
         let to_log: Vec<RunSpec> = shard
             .iter()
-            .filter(|r| {
-                let done = logged_folder(dir, def, r).join("summary.json");
-                !done.exists()
-                    && results::read_record(&results::record_path(dir, def, r))
-                        .is_some_and(|rec| rec.summary.is_some() && !results::success(def, &rec))
-            })
+            .filter(|r| lacks_log(dir, def, r, |rec| !results::success(def, rec)))
             .copied()
             .collect();
         let progress = bar(to_log.len(), opts.progress, "failed runs logged");
