@@ -21,8 +21,6 @@ fn one_second(task: &str, sets: &[(&str, &str)]) {
     let t = ctl::config::load_task(&path, &sets).expect("task");
     let opts = RunOptions {
         duration: Some(1.0),
-        out: None,
-        dry: true,
     };
     let (s, _) = simulate(&t, &opts, &mut ()).expect("runs");
     assert!(s.steps >= 1000);

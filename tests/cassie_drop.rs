@@ -14,7 +14,6 @@ fn run(task: &str, duration: f64) -> Summary {
     let task = ctl::config::load_task(&path, &[]).expect("task loads");
     let opts = RunOptions {
         duration: Some(duration),
-        ..RunOptions::default()
     };
     simulate(&task, &opts, &mut ()).expect("runs").0
 }

@@ -14,11 +14,7 @@ fn root() -> &'static Path {
 }
 
 /// Runs without writing a run folder.
-const DRY: RunOptions = RunOptions {
-    duration: None,
-    out: None,
-    dry: true,
-};
+const DRY: RunOptions = RunOptions { duration: None };
 
 /// The summary of a run of `t` without a run folder.
 fn dry_run(t: &ctl::config::LoadedTask) -> ctl::task::run::Summary {

@@ -22,8 +22,6 @@ fn run(sets: &[(&str, &str)], duration: f64) -> ctl::task::run::Summary {
     let t = load_task(root().join("tasks/run.toml"), &sets).expect("task loads");
     let opts = RunOptions {
         duration: Some(duration),
-        out: None,
-        dry: true,
     };
     simulate(&t, &opts, &mut ()).expect("runs").0
 }

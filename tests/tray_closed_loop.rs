@@ -174,8 +174,6 @@ fn run_task(overrides: &[(&str, &str)], duration: f64) -> ctl::task::run::Summar
 fn run_completed(task: &ctl::config::LoadedTask, duration: f64) -> ctl::task::run::Summary {
     let opts = ctl::task::run::RunOptions {
         duration: Some(duration),
-        dry: true,
-        ..Default::default()
     };
     let (s, _) = ctl::task::run::simulate(task, &opts, &mut ()).expect("runs");
     assert_eq!(s.ending, ctl::task::run::Ending::Completed, "{s:#?}");

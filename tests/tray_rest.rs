@@ -23,7 +23,6 @@ fn run(overrides: &[(&str, String)], duration: f64) -> Summary {
     let task = load_task(&path, &overrides).expect("task loads");
     let opts = RunOptions {
         duration: Some(duration),
-        ..RunOptions::default()
     };
     let (s, _) = simulate(&task, &opts, &mut ()).expect("runs");
     assert_eq!(s.ending, Ending::Completed, "{s:#?}");

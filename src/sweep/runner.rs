@@ -179,11 +179,7 @@ fn run_inner(
     let mut log_error = None;
     // A run without a run folder: the summary only.
     let without_log = |task| {
-        let opts = RunOptions {
-            dry: true,
-            ..Default::default()
-        };
-        run::simulate(task, &opts, &mut ())
+        run::simulate(task, &RunOptions::default(), &mut ())
             .map(|(s, _)| s)
             .map_err(|e| e.to_string())
     };

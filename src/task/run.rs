@@ -20,10 +20,6 @@ use std::time::Instant;
 pub struct RunOptions {
     /// Override of the task's duration (s).
     pub duration: Option<f64>,
-    /// Folder under which the run folder is made (default `runs`).
-    pub out: Option<PathBuf>,
-    /// Write no files (used by tests and sweeps that only need the summary).
-    pub dry: bool,
 }
 
 /// How a run ended.
