@@ -10,13 +10,11 @@ lcmt_object_state), so that `ctl run --endpoint` drives it with the project's co
 
     pip install drake lcm           # once (PyPI wheels; Linux x86_64 / macOS)
     cargo build --release
-    sudo unshare -n sh -c 'ip link set lo up; ip route add 224.0.0.0/4 dev lo;
-      python3 tools/drake_tray_robot.py --duration 30 & sleep 1;
-      target/release/ctl run tasks/tray_retrieve.toml --endpoint "udpm://239.255.76.67:7667?ttl=0"'
+    python3 tools/drake_tray_robot.py --duration 30 &
+    target/release/ctl run tasks/tray_retrieve.toml --endpoint "udpm://239.255.76.67:7667?ttl=0"
 
-The network namespace with multicast routed over `lo` is ecosystem.md's single-host recipe; in
-a host namespace whose multicast route is a real NIC, `ctl` (which sends on 127.0.0.1 with
-ttl=0) was heard by this process but not the other way round. `--csv FILE` writes the tray and
+Multicast needs a route (a host with a network has one; else run both in a network
+namespace with `ip link set lo up; ip route add 224.0.0.0/4 dev lo`). `--csv FILE` writes the tray and
 plate positions every 10 ms. Measured with it (docs/studies/tray/README.md, twenty-second
 round): the committed retrieve completes in Drake, Tables 5.3 / 5.4 fail as in `ctl`'s own
 simulator.

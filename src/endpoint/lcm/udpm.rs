@@ -18,7 +18,11 @@
 //! Sockets (socket2): the receiver binds `0.0.0.0:PORT` with `SO_REUSEADDR` and `SO_REUSEPORT`
 //! (so several processes on one host receive the same group) and joins the group; the sender
 //! sets the multicast TTL and loopback (a process receives its own messages, as with liblcm).
-//! With `ttl=0` the sender also sets `IP_MULTICAST_IF` to 127.0.0.1, so nothing leaves the host.
+//! As liblcm (lcm-proj/lcm:lcm/lcm_udpm.c), it leaves `IP_MULTICAST_IF` alone, so the
+//! multicast route picks the interface: `ttl=0` keeps the datagrams on the host (the kernel
+//! loops them back and does not transmit them). Pinning the interface to 127.0.0.1 for `ttl=0`,
+//! as this provider once did, made `ctl` deaf to itself and unheard by liblcm processes on a
+//! host whose multicast route is a real NIC (the receivers' memberships are on that NIC).
 
 use super::transport::{Provider, Received, TransportError};
 use socket2::{Domain, Protocol, SockAddr, Socket, Type};
@@ -371,10 +375,6 @@ impl Udpm {
         let s = Socket::new(Domain::IPV4, Type::DGRAM, Some(Protocol::UDP)).map_err(io)?;
         s.set_multicast_ttl_v4(o.ttl).map_err(io)?;
         s.set_multicast_loop_v4(true).map_err(io)?;
-        if o.ttl == 0 {
-            s.set_multicast_if_v4(&Ipv4Addr::LOCALHOST)
-                .map_err(|e| TransportError::Multicast(format!("multicast on lo: {e}")))?;
-        }
         s.set_send_buffer_size(4 * MAX_DATAGRAM).map_err(io)?;
         let dest = SocketAddrV4::new(o.group, o.port);
         let send: UdpSocket = s.into();
@@ -455,6 +455,25 @@ impl Provider for Udpm {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// liblcm sets no `IP_MULTICAST_IF`, for any ttl: the route decides. A provider that pins
+    /// it (to 127.0.0.1 for ttl=0) is heard by no liblcm receiver on a host whose multicast
+    /// route is a real NIC.
+    #[test]
+    fn the_sender_leaves_the_multicast_interface_to_the_route_as_liblcm() {
+        let o = UdpmOptions::default();
+        let u = match Udpm::open(&o) {
+            Ok(u) => u,
+            Err(e) => {
+                println!("skipped: no multicast route on this host ({e})");
+                return;
+            }
+        };
+        let iface = socket2::SockRef::from(&u.send).multicast_if_v4().unwrap();
+        assert_eq!(iface, Ipv4Addr::UNSPECIFIED);
+        assert_eq!(u.send.multicast_ttl_v4().unwrap(), 0);
+        assert!(u.send.multicast_loop_v4().unwrap());
+    }
 
     fn addr() -> SocketAddr {
         "127.0.0.1:5000".parse().unwrap()
