@@ -44,55 +44,17 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-# The three message types (src/endpoint/lcm/schema.rs, dairlib's lcmtypes).
-LCM_TYPES = {
-    "lcmt_robot_output": """package dairlib;
-struct lcmt_robot_output
-{
-  int64_t utime;
-  int32_t num_positions;
-  int32_t num_velocities;
-  int32_t num_efforts;
-  string position_names[num_positions];
-  double position[num_positions];
-  string velocity_names[num_velocities];
-  double velocity[num_velocities];
-  string effort_names[num_efforts];
-  double effort[num_efforts];
-  double imu_accel[3];
-}
-""",
-    "lcmt_robot_input": """package dairlib;
-struct lcmt_robot_input
-{
-  int64_t utime;
-  int32_t num_efforts;
-  string effort_names[num_efforts];
-  double efforts[num_efforts];
-}
-""",
-    "lcmt_object_state": """package dairlib;
-struct lcmt_object_state
-{
-  int64_t utime;
-  string object_name;
-  int32_t num_positions;
-  int32_t num_velocities;
-  double position[num_positions];
-  double velocity[num_velocities];
-}
-""",
-}
+# The three message types, as `src/endpoint/lcm/schema.rs` defines them (tests/lcm.rs checks
+# that these files are its `lcm_text()`).
+LCM_TYPE_DIR = os.path.join(ROOT, "tools", "lcmtypes")
 
 HOME = [-1.3, 1.6, 1.6, -2.1, 1.57, 1.62, -0.81]  # robots/panda_plate.toml [poses.home]
 
 
 def lcm_types():
     d = tempfile.mkdtemp(prefix="ctl_lcm_")
-    for name, text in LCM_TYPES.items():
-        f = os.path.join(d, name + ".lcm")
-        with open(f, "w") as fh:
-            fh.write(text)
+    for name in ("lcmt_robot_output", "lcmt_robot_input", "lcmt_object_state"):
+        f = os.path.join(LCM_TYPE_DIR, name + ".lcm")
         subprocess.run(["lcm-gen", "--python", "--ppath", d, f], check=True, stdout=subprocess.DEVNULL)
     sys.path.insert(0, d)
     from dairlib import lcmt_object_state, lcmt_robot_input, lcmt_robot_output
@@ -227,20 +189,19 @@ def main():
     if csv:
         csv.write("t,tray_x,tray_y,tray_z,tray_angle_deg,plate_x,plate_y,plate_z\n")
 
+    state = Out()
+    state.num_positions = state.num_velocities = state.num_efforts = 7
+    state.position_names = joints
+    state.velocity_names = [j + "dot" for j in joints]
+    state.effort_names = actuators
+    state.imu_accel = [0.0, 0.0, 0.0]
+
     def publish(t):
-        q = plant.GetPositions(pctx, arm)
-        v = plant.GetVelocities(pctx, arm)
-        s = Out()
-        s.utime = int(round(t * 1e6))
-        s.num_positions = s.num_velocities = s.num_efforts = 7
-        s.position_names = joints
-        s.position = list(q)
-        s.velocity_names = [j + "dot" for j in joints]
-        s.velocity = list(v)
-        s.effort_names = actuators
-        s.effort = list(u)
-        s.imu_accel = [0.0, 0.0, 0.0]
-        lc.publish("ROBOT_STATE", s.encode())
+        state.utime = int(round(t * 1e6))
+        state.position = list(plant.GetPositions(pctx, arm))
+        state.velocity = list(plant.GetVelocities(pctx, arm))
+        state.effort = list(u)
+        lc.publish("ROBOT_STATE", state.encode())
 
     def publish_tray(t):
         X = plant.EvalBodyPoseInWorld(pctx, tray)
