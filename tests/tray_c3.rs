@@ -335,7 +335,6 @@ fn an_independent_osqp_c3_plus_gives_the_same_tray_plans() {
         println!("skipped: python3 with numpy, scipy and osqp not available (pip install osqp)");
         return;
     }
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let cases = [
         (
             "tray_c3.toml",
@@ -349,50 +348,162 @@ fn an_independent_osqp_c3_plus_gives_the_same_tray_plans() {
         ),
     ];
     for (file, x0, target) in cases {
-        let plan = std::process::Command::new(env!("CARGO_BIN_EXE_ctl"))
-            .args([
-                "inspect",
-                "tray-plan",
-                "--problem",
-                "--x0",
-                x0,
-                "--target",
-                target,
-            ])
-            .arg(root.join("gains").join(file))
-            .output()
-            .expect("ctl runs");
-        assert!(
-            plan.status.success(),
-            "{}",
-            String::from_utf8_lossy(&plan.stderr)
+        let v = independent_check(
+            "tools/c3_osqp_check.py",
+            &["--tol", "1e-6"],
+            file,
+            x0,
+            target,
         );
-        let mut check = std::process::Command::new("python3")
-            .arg(root.join("tools/c3_osqp_check.py"))
-            .args(["--tol", "1e-6"])
-            .stdin(std::process::Stdio::piped())
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("python3 runs");
-        use std::io::Write;
-        check
-            .stdin
-            .take()
-            .expect("stdin")
-            .write_all(&plan.stdout)
-            .expect("write the instance");
-        let out = check.wait_with_output().expect("check finishes");
-        let text = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "{file}: {text}{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let v: serde_json::Value = serde_json::from_str(text.trim()).expect("json");
-        assert_eq!(v["ok"], true, "{file}: {v}");
         println!("{file}: {}", v["max_abs_difference"]);
     }
+}
+
+/// Pipes `ctl inspect tray-plan GAINS --problem --x0 X0 --target TARGET` into the Python tool
+/// `tool` (with `args`) and returns the JSON line it prints, asserting that the tool exits
+/// successfully and reports `"ok": true`.
+fn independent_check(
+    tool: &str,
+    args: &[&str],
+    file: &str,
+    x0: &str,
+    target: &str,
+) -> serde_json::Value {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let plan = std::process::Command::new(env!("CARGO_BIN_EXE_ctl"))
+        .current_dir(root)
+        .args([
+            "inspect",
+            "tray-plan",
+            "--problem",
+            "--x0",
+            x0,
+            "--target",
+            target,
+        ])
+        .arg(format!("gains/{file}"))
+        .output()
+        .expect("ctl runs");
+    assert!(
+        plan.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plan.stderr)
+    );
+    let mut check = std::process::Command::new("python3")
+        .current_dir(root)
+        .arg(root.join(tool))
+        .args(args)
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("python3 runs");
+    use std::io::Write;
+    check
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(&plan.stdout)
+        .expect("write the instance");
+    let out = check.wait_with_output().expect("check finishes");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{file} at {x0}: {text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(text.trim()).expect("json");
+    assert_eq!(v["ok"], true, "{file} at {x0}: {v}");
+    v
+}
+
+/// The tray LCS (c3.md 1.2-1.4: A, B, D, d, E, F, H, c at x0) built independently in Drake by
+/// `tools/drake_lcs_check.py`, as dairlib's LCS factory builds it: a MultibodyPlant of the
+/// 5.4.1 model (the end effector on three prismatic joints, the tray a free body) for M, the
+/// bias and gravity terms, Nq and Nq+, and its SceneGraph's signed-distance queries and the
+/// plant's Jacobians for phi, the normals and the witness points. Four states: Table 5.1's
+/// start (tray resting on the supports, plate 19 mm below); a tray tilted and turned by 0.4
+/// rad, moving and spinning, with the plate and one support penetrating it; a plate point past
+/// the tray's near rim (nearest feature the rim, not the bottom face); the wall task with a
+/// tilted tray 2 mm from the wall (Drake's cylinder-box query is iterative, so the tolerance is
+/// looser there). Skipped with a reason when pydrake is missing.
+#[test]
+fn the_tray_lcs_is_the_one_drake_builds() {
+    let probe = std::process::Command::new("python3")
+        .args(["-c", "import numpy, pydrake.all"])
+        .output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        println!("skipped: python3 with numpy and pydrake not available (pip install drake)");
+        return;
+    }
+    let tilted = "tray_qw=0.980066578,tray_qx=0.061473531,tray_qy=0.040982354,tray_qz=0.184420592";
+    let retrieve_target = "ee_x=0.45,ee_z=0.475,tray_x=0.45,tray_z=0.49";
+    let cases = [
+        (
+            "tray_c3.toml",
+            "ee_x=0.553,ee_z=0.452,tray_x=0.7,tray_z=0.49".to_owned(),
+            retrieve_target,
+            "1e-7",
+        ),
+        (
+            "tray_c3.toml",
+            format!(
+                "ee_x=0.52,ee_y=0.01,ee_z=0.466,{tilted},tray_x=0.56,tray_y=0.02,tray_z=0.482,\
+                 ee_vx=0.1,ee_vz=0.05,tray_wx=0.3,tray_wy=-0.2,tray_wz=0.5,tray_vx=0.1,\
+                 tray_vy=0.05,tray_vz=-0.02"
+            ),
+            retrieve_target,
+            "1e-7",
+        ),
+        (
+            "tray_c3.toml",
+            "ee_x=0.43,ee_z=0.47,tray_x=0.7,tray_z=0.49,tray_wy=0.4,ee_vx=-0.2".to_owned(),
+            retrieve_target,
+            "1e-7",
+        ),
+        (
+            "tray_wall_c3.toml",
+            format!(
+                "ee_x=0.55,ee_y=0.02,ee_z=0.47,{tilted},tray_x=0.56,tray_y=0.03,tray_z=0.485,\
+                 tray_wz=0.5,tray_vy=0.05,ee_vy=0.1"
+            ),
+            "ee_x=0.55,ee_z=0.469,tray_x=0.55,tray_z=0.485",
+            "1e-4",
+        ),
+    ];
+    let mut phi = Vec::new();
+    for (file, x0, target, tol) in &cases {
+        let v = independent_check(
+            "tools/drake_lcs_check.py",
+            &["--tol", tol],
+            file,
+            x0,
+            target,
+        );
+        println!("{file}: {}", v["max_relative_difference"]);
+        phi.push(v["phi"].clone());
+    }
+    // The states are the ones meant. Table 5.1's start: the tray rests on the supports, the
+    // plate points (top 0.452 + 0.004 + 0.001 m) are 22 mm below its bottom (0.479 m).
+    for i in 0..4 {
+        let p = phi[0][format!("support_{i}")].as_f64().unwrap();
+        assert!(p.abs() < 1e-9, "support_{i}: {p}");
+    }
+    for i in 0..3 {
+        let p = phi[0][format!("ee_{i}")].as_f64().unwrap();
+        assert!((p - 0.022).abs() < 1e-9, "ee_{i}: {p}");
+    }
+    // The tilted tray is penetrated by a plate point and a support; the wall is 2 mm away.
+    let min = |v: &serde_json::Value| {
+        v.as_object()
+            .unwrap()
+            .values()
+            .map(|p| p.as_f64().unwrap())
+            .fold(f64::INFINITY, f64::min)
+    };
+    assert!(min(&phi[1]) < -0.001, "{}", phi[1]);
+    let wall = phi[3]["wall"].as_f64().unwrap();
+    assert!((0.001..0.003).contains(&wall), "wall: {wall}");
 }
 
 #[test]
