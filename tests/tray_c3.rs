@@ -328,11 +328,7 @@ fn ctl_inspect_tray_plan_prints_the_open_loop_plan() {
 /// algorithm). Skipped with a reason when Python's numpy/scipy/osqp are missing.
 #[test]
 fn an_independent_osqp_c3_plus_gives_the_same_tray_plans() {
-    let probe = std::process::Command::new("python3")
-        .args(["-c", "import numpy, scipy, osqp"])
-        .output();
-    if !probe.is_ok_and(|o| o.status.success()) {
-        println!("skipped: python3 with numpy, scipy and osqp not available (pip install osqp)");
+    if python_lacks("numpy, scipy, osqp", "pip install osqp") {
         return;
     }
     let cases = [
@@ -357,6 +353,19 @@ fn an_independent_osqp_c3_plus_gives_the_same_tray_plans() {
         );
         println!("{file}: {}", v["max_abs_difference"]);
     }
+}
+
+/// Whether python3 cannot import `modules` (then the test is skipped, with the reason and
+/// `install` printed).
+fn python_lacks(modules: &str, install: &str) -> bool {
+    let probe = std::process::Command::new("python3")
+        .args(["-c", &format!("import {modules}")])
+        .output();
+    let lacks = !probe.is_ok_and(|o| o.status.success());
+    if lacks {
+        println!("skipped: python3 cannot import {modules} ({install})");
+    }
+    lacks
 }
 
 /// Pipes `ctl inspect tray-plan GAINS --problem --x0 X0 --target TARGET` into the Python tool
@@ -422,18 +431,14 @@ fn independent_check(
 /// 5.4.1 model (the end effector on three prismatic joints, the tray a free body) for M, the
 /// bias and gravity terms, Nq and Nq+, and its SceneGraph's signed-distance queries and the
 /// plant's Jacobians for phi, the normals and the witness points. Four states: Table 5.1's
-/// start (tray resting on the supports, plate 19 mm below); a tray tilted and turned by 0.4
+/// start (tray resting on the supports, plate 22 mm below); a tray tilted and turned by 0.4
 /// rad, moving and spinning, with the plate and one support penetrating it; a plate point past
 /// the tray's near rim (nearest feature the rim, not the bottom face); the wall task with a
 /// tilted tray 2 mm from the wall (Drake's cylinder-box query is iterative, so the tolerance is
 /// looser there). Skipped with a reason when pydrake is missing.
 #[test]
 fn the_tray_lcs_is_the_one_drake_builds() {
-    let probe = std::process::Command::new("python3")
-        .args(["-c", "import numpy, pydrake.all"])
-        .output();
-    if !probe.is_ok_and(|o| o.status.success()) {
-        println!("skipped: python3 with numpy and pydrake not available (pip install drake)");
+    if python_lacks("numpy, pydrake.all", "pip install drake") {
         return;
     }
     let tilted = "tray_qw=0.980066578,tray_qx=0.061473531,tray_qy=0.040982354,tray_qz=0.184420592";
