@@ -70,8 +70,7 @@ def build(model):
     tray = plant.AddRigidBody("tray", SpatialInertia.SolidCylinderWithMass(
         model["tray_mass"], model["tray_radius"], model["tray_length"], [0.0, 0.0, 1.0]))
     r = model["point_radius"]
-    ids = {}
-    ids["tray"] = plant.RegisterCollisionGeometry(
+    tray_id = plant.RegisterCollisionGeometry(
         tray, RigidTransform(), Cylinder(model["tray_radius"], model["tray_length"]), "tray", fr)
     pairs = []
     for i, p in enumerate(model["ee_points"]):
@@ -88,7 +87,7 @@ def build(model):
         pairs.append(("wall", g, model["mu"]["tray_wall"]))
     plant.Finalize()
     diagram = builder.Build()
-    return plant, diagram, joints, tray, ids["tray"], pairs
+    return plant, diagram, joints, tray, tray_id, pairs
 
 
 def lcs_state_maps(plant, joints, tray):

@@ -393,13 +393,14 @@ pub fn cell_line(def: &Definition, c: &CellRate) -> String {
     let params: Vec<String> = cell_params(def, c.cell)
         .map(|(p, value, j)| {
             // Names are shown whole; a long raw value by its position.
-            let name = file_name_label(p, j).or_else(|| value.and_then(table_names));
-            let long = || value.map(toml_cell).unwrap_or_default();
-            let (named, text) = (name.is_some(), name.unwrap_or_else(long));
-            if !named && text.chars().count() > 24 {
-                format!("{} = value {} of {}", p.path, j + 1, p.values.len())
-            } else {
-                format!("{} = {text}", p.path)
+            match file_name_label(p, j).or_else(|| value.and_then(table_names)) {
+                Some(name) => format!("{} = {name}", p.path),
+                None => match value.map(toml_cell).unwrap_or_default() {
+                    raw if raw.chars().count() > 24 => {
+                        format!("{} = value {} of {}", p.path, j + 1, p.values.len())
+                    }
+                    raw => format!("{} = {raw}", p.path),
+                },
             }
         })
         .collect();
